@@ -1,0 +1,53 @@
+# nutation-sim: the README's two commands are `make demo` and `make test`.
+# ROS picks the ROS 2 wheels' distro (kilted or jazzy); a sourced system ROS 2
+# (ROS_DISTRO set) is used instead when present.
+ROS ?= kilted
+SHELL := /bin/bash
+ifeq ($(ROS),kilted)
+SFX :=
+else
+SFX := -$(ROS)
+endif
+VENV := .venv$(SFX)
+ENV := source scripts/env.sh $(ROS) >/dev/null &&
+PYTEST_ARGS ?=
+OUT ?= out
+
+.PHONY: setup demo test lint typecheck pytest bench paper docker-test test-all-distros clean
+
+setup:
+	@bash scripts/setup.sh $(ROS)
+
+demo: setup
+	@$(ENV) python -m nutation_sim.demo --out $(OUT)/demo
+
+lint: setup
+	@$(ENV) ruff check ros_ws/src tests benchmarks scripts && ruff format --check ros_ws/src tests benchmarks scripts
+
+typecheck: setup
+	@$(ENV) mypy ros_ws/src/nutation_sim/nutation_sim
+
+pytest: setup
+	@$(ENV) python -m pytest $(PYTEST_ARGS)
+
+test: setup
+	@$(ENV) ruff check ros_ws/src tests benchmarks scripts
+	@$(ENV) ruff format --check ros_ws/src tests benchmarks scripts
+	@$(ENV) mypy ros_ws/src/nutation_sim/nutation_sim
+	@$(ENV) python -m pytest $(PYTEST_ARGS)
+
+test-all-distros:
+	$(MAKE) test ROS=kilted
+	$(MAKE) test ROS=jazzy
+
+bench: setup
+	@$(ENV) python benchmarks/run_all.py --out $(OUT)/benchmarks $(BENCH_ARGS)
+
+paper: setup
+	@$(ENV) python -m nutation_sim reproduce --out $(OUT)/paper
+
+docker-test:
+	@bash docker/docker-test.sh
+
+clean:
+	rm -rf ros_ws/build* ros_ws/install* ros_ws/log* ros_ws/colcon-build*.log $(OUT)

@@ -1,0 +1,1 @@
+"""The ``nutation-sim`` command line: one subcommand per offline job."""

@@ -1,0 +1,45 @@
+"""Shared test set-up.
+
+ROS 2 isolation: every test session gets its own ROS_DOMAIN_ID and keeps DDS
+discovery on this host, so parallel runs (and other sessions on the machine) never
+see each other's topics. It must be set before rclpy is initialised.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+FIXTURES = REPO_ROOT.parent / "shared" / "fixtures" / "rosbag2"
+
+if "NUTATION_TEST_DOMAIN_ID" in os.environ:
+    os.environ["ROS_DOMAIN_ID"] = os.environ["NUTATION_TEST_DOMAIN_ID"]
+else:
+    # Domain ids 1..100 keep the DDS ports inside the default range.
+    os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_STATIC_PEERS", None)
+
+# Tests import the package from the source tree when the workspace is not sourced.
+_src = REPO_ROOT / "ros_ws" / "src" / "nutation_sim"
+if str(_src) not in sys.path:
+    try:
+        import nutation_sim  # noqa: F401
+    except ImportError:
+        sys.path.insert(0, str(_src))
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    return REPO_ROOT
+
+
+@pytest.fixture(scope="session")
+def fixtures_dir() -> Path:
+    if not FIXTURES.is_dir():
+        pytest.skip(f"rosbag2 fixtures not found at {FIXTURES}")
+    return FIXTURES
