@@ -1,0 +1,191 @@
+#!/usr/bin/env bash
+# make docker-test: build the image, then run the demo, the test suite and a
+# cross-container DDS check in it. Idempotent; a second run reuses the layer cache.
+#
+#   docker/docker-test.sh [STAGE...]     stages: build demo test cross (default: all)
+#
+# On a machine that reaches no image registry it makes its own base image:
+#   - dockerd is started (and stopped again at the end) when none is running;
+#     docker.io is installed with apt-get when dockerd is missing (root only);
+#   - if BASE_IMAGE (default debian:bookworm-slim) is not present and cannot be
+#     pulled, docker/build-base-image.sh debootstraps Debian bookworm and imports
+#     it as nutation-sim/debian:bookworm, which the build then uses;
+#   - when PIP_CERT names a CA bundle (a TLS-intercepting proxy), it is copied to
+#     docker/ca/ and passed as --build-arg CA_BUNDLE.
+#
+# Environment:
+#   ROS=kilted|jazzy       distro of the image (make docker-test ROS=jazzy)
+#   BASE_IMAGE             base of the image (see docker/Dockerfile)
+#   NUTATION_IMAGE         image tag (default nutation-sim:$ROS)
+#   NUTATION_KEEP_DOCKERD  1: leave a dockerd that this script started running
+#   DOCKER_TEST_TARGET     make target run in the container (default test: lint,
+#                          mypy and pytest; pytest alone: DOCKER_TEST_TARGET=pytest)
+#   DOCKER_TEST_ARGS       extra arguments for it, e.g. 'PYTEST_ARGS=-m ros' to run
+#                          only the ROS node tests
+#   Cross-container check (stage cross): one container publishes, another waits
+#   for messages; both with --network host --ipc host and one ROS_DOMAIN_ID.
+#   XC_PUB      publisher command in the first container
+#               (default: python docker/ros_probe.py talk; e.g. XC_PUB=dynamics)
+#   XC_TOPIC    topic to wait for (default /ros_probe; /damper_state for dynamics)
+#   XC_TYPE     its type (default std_msgs/msg/String; nutation_msgs/msg/DamperState)
+#   XC_COUNT, XC_TIMEOUT   messages to wait for (5) and seconds to wait (30)
+#   XC_DOMAIN   ROS_DOMAIN_ID (default: a random one in 60..99)
+#   XC=dynamics is a shorthand for the real node: XC_PUB=dynamics,
+#   XC_TOPIC=/damper_state, XC_TYPE=nutation_msgs/msg/DamperState.
+set -euo pipefail
+
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$ROOT"
+
+ROS=${ROS:-kilted}
+IMAGE=${NUTATION_IMAGE:-nutation-sim:$ROS}
+DEFAULT_BASE=debian:bookworm-slim
+LOCAL_BASE=nutation-sim/debian:bookworm
+BASE=${BASE_IMAGE:-$DEFAULT_BASE}
+STAGES=${*:-build demo test cross}
+RUN_ID=$$
+
+log() { printf '[docker-test %s] %s\n' "$(date +%H:%M:%S)" "$*"; }
+has_stage() { case " $STAGES " in *" $1 "*) return 0 ;; esac; return 1; }
+T0=$(date +%s)
+TIMES=()
+stage_done() { TIMES+=("$1 $(($(date +%s) - $2))s"); }
+
+# --- the docker daemon -------------------------------------------------------
+STARTED_DOCKERD=""
+CONTAINERS=()
+cleanup() {
+  local c
+  for c in "${CONTAINERS[@]}"; do docker rm -f "$c" >/dev/null 2>&1 || true; done
+  if [ -n "$STARTED_DOCKERD" ] && [ "${NUTATION_KEEP_DOCKERD:-0}" != 1 ]; then
+    log "stopping the dockerd this script started (pid $STARTED_DOCKERD)"
+    kill "$STARTED_DOCKERD" 2>/dev/null || true
+    for _ in $(seq 30); do kill -0 "$STARTED_DOCKERD" 2>/dev/null || break; sleep 1; done
+  fi
+}
+trap cleanup EXIT
+
+t=$(date +%s)
+if ! docker info >/dev/null 2>&1; then
+  if ! command -v dockerd >/dev/null 2>&1 || ! command -v docker >/dev/null 2>&1; then
+    [ "$(id -u)" = 0 ] || { log "docker is not installed and this is not root" >&2; exit 1; }
+    log "installing docker.io"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq docker.io >/dev/null
+  fi
+  if ! docker info >/dev/null 2>&1; then
+    [ "$(id -u)" = 0 ] || { log "no docker daemon is reachable and this is not root" >&2; exit 1; }
+    DOCKERD_LOG=${DOCKERD_LOG:-/var/log/nutation-dockerd.log}
+    log "starting dockerd (log: $DOCKERD_LOG)"
+    dockerd >"$DOCKERD_LOG" 2>&1 &
+    STARTED_DOCKERD=$!
+    for _ in $(seq 60); do
+      docker info >/dev/null 2>&1 && break
+      kill -0 "$STARTED_DOCKERD" 2>/dev/null || { tail -n 20 "$DOCKERD_LOG"; log "dockerd exited" >&2; exit 1; }
+      sleep 1
+    done
+    docker info >/dev/null 2>&1 || { tail -n 20 "$DOCKERD_LOG"; log "dockerd did not come up in 60 s" >&2; exit 1; }
+  fi
+fi
+stage_done dockerd "$t"
+
+# --- the image -----------------------------------------------------------------
+if has_stage build; then
+  t=$(date +%s)
+  if [ -z "${BASE_IMAGE:-}" ] && ! docker image inspect "$BASE" >/dev/null 2>&1 \
+     && docker image inspect "$LOCAL_BASE" >/dev/null 2>&1; then
+    BASE=$LOCAL_BASE   # made by an earlier run on this machine
+  fi
+  if ! docker image inspect "$BASE" >/dev/null 2>&1; then
+    log "base image $BASE is not present: trying docker pull"
+    if ! docker pull -q "$BASE" >/dev/null 2>&1; then
+      case "$BASE" in
+        "$DEFAULT_BASE" | debian:bookworm | "$LOCAL_BASE")
+          log "no registry reachable: building $LOCAL_BASE from Debian's packages"
+          bash "$ROOT/docker/build-base-image.sh" "$LOCAL_BASE"
+          BASE=$LOCAL_BASE ;;
+        *)
+          log "cannot pull $BASE; unset BASE_IMAGE to use a debootstrapped Debian bookworm" >&2
+          exit 1 ;;
+      esac
+    fi
+  fi
+  stage_done base-image "$t"
+
+  t=$(date +%s)
+  BUILD_ARGS=(--build-arg "BASE_IMAGE=$BASE" --build-arg "ROS=$ROS")
+  if [ -n "${PIP_CERT:-}" ] && [ -f "$PIP_CERT" ]; then
+    cmp -s "$PIP_CERT" docker/ca/host-ca-bundle.pem 2>/dev/null || cp "$PIP_CERT" docker/ca/host-ca-bundle.pem
+    BUILD_ARGS+=(--build-arg CA_BUNDLE=host-ca-bundle.pem)
+    log "passing the CA bundle $PIP_CERT (PIP_CERT) to the build"
+  fi
+  log "docker build $IMAGE (BASE_IMAGE=$BASE, ROS=$ROS)"
+  BUILD_LOG="$ROOT/out/docker-build-$ROS.log"
+  mkdir -p "$ROOT/out"
+  # --network host: the build needs PyPI and a Debian mirror, and this needs no
+  # NAT rules on the machine. (The classic builder prints a deprecation notice
+  # where buildx is not installed; it builds the same image.)
+  if ! docker build --network host -f docker/Dockerfile "${BUILD_ARGS[@]}" -t "$IMAGE" . >"$BUILD_LOG" 2>&1; then
+    tail -n 60 "$BUILD_LOG"; log "docker build failed (log: ${BUILD_LOG#"$ROOT"/})" >&2; exit 1
+  fi
+  log "built $IMAGE ($(grep -c 'Using cache' "$BUILD_LOG" || true) cached steps; log: ${BUILD_LOG#"$ROOT"/})"
+  stage_done build "$t"
+fi
+docker image inspect "$IMAGE" >/dev/null 2>&1 || { log "no image $IMAGE: run the build stage" >&2; exit 1; }
+
+# --- the demo (the image's default command) ----------------------------------
+if has_stage demo; then
+  t=$(date +%s)
+  OUT="$ROOT/out/docker-$ROS"
+  mkdir -p "$OUT"
+  log "demo: docker run $IMAGE (default command) -> ${OUT#"$ROOT"/}/demo"
+  docker run --rm --name "nutation-demo-$RUN_ID" --network none \
+    -v "$OUT:/opt/nutation-sim/out" "$IMAGE"
+  stage_done demo "$t"
+fi
+
+# --- the test suite (no network but the container's own loopback) -------------
+if has_stage test; then
+  t=$(date +%s)
+  TARGET=${DOCKER_TEST_TARGET:-test}
+  log "test: make $TARGET in $IMAGE (--network none) ${DOCKER_TEST_ARGS:-}"
+  # shellcheck disable=SC2086
+  docker run --rm --name "nutation-test-$RUN_ID" --network none \
+    -e CI="${CI:-}" -e PYTEST_ADDOPTS="${PYTEST_ADDOPTS:-}" \
+    "$IMAGE" make -o setup "$TARGET" ROS="$ROS" ${DOCKER_TEST_ARGS:-}
+  stage_done test "$t"
+fi
+
+# --- nodes in separate containers see each other ------------------------------
+if has_stage cross; then
+  t=$(date +%s)
+  if [ "${XC:-}" = dynamics ]; then
+    : "${XC_PUB:=dynamics}" "${XC_TOPIC:=/damper_state}" "${XC_TYPE:=nutation_msgs/msg/DamperState}"
+  fi
+  XC_PUB=${XC_PUB:-python docker/ros_probe.py talk}
+  XC_TOPIC=${XC_TOPIC:-/ros_probe}
+  XC_TYPE=${XC_TYPE:-std_msgs/msg/String}
+  XC_DOMAIN=${XC_DOMAIN:-$((60 + RANDOM % 40))}
+  # Both containers on the host's network and IPC namespace, as in compose.yaml:
+  # Fast DDS sees one host and would use shared memory, which needs a shared /dev/shm.
+  NET=(--network host --ipc host -e "ROS_DOMAIN_ID=$XC_DOMAIN" -e ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
+  PUB="nutation-xc-pub-$RUN_ID"
+  log "cross: [$PUB] $XC_PUB  ->  [listener] $XC_TYPE on $XC_TOPIC (ROS_DOMAIN_ID=$XC_DOMAIN)"
+  CONTAINERS+=("$PUB")
+  # shellcheck disable=SC2086
+  docker run -d --rm --name "$PUB" "${NET[@]}" "$IMAGE" $XC_PUB >/dev/null
+  rc=0
+  docker run --rm --name "nutation-xc-sub-$RUN_ID" "${NET[@]}" "$IMAGE" \
+    python docker/ros_probe.py listen --topic "$XC_TOPIC" --type "$XC_TYPE" \
+    --count "${XC_COUNT:-5}" --timeout "${XC_TIMEOUT:-30}" || rc=$?
+  if [ "$(docker inspect -f '{{.State.Running}}' "$PUB" 2>/dev/null)" != true ]; then
+    log "the publisher container is no longer running; its output:" >&2
+    docker logs "$PUB" 2>&1 | tail -n 30 >&2 || true
+    rc=1
+  fi
+  docker rm -f "$PUB" >/dev/null 2>&1 || true
+  [ "$rc" = 0 ] || { log "cross-container check failed" >&2; exit 1; }
+  stage_done cross "$t"
+fi
+
+log "passed (${TIMES[*]}; total $(($(date +%s) - T0))s)"

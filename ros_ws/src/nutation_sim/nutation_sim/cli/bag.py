@@ -1,0 +1,130 @@
+"""``nutation-sim bag``: describe and recover rosbag2 MCAP bags.
+
+``bag info BAG [--json] [--verify]`` prints topics, counts, duration, files and
+the stored run info; a damaged bag is described (``truncated``, losses), not
+refused. Exit code 0 for a sound bag, 1 for a damaged one that was described,
+2 for an error (no bag, not MCAP...).
+
+``bag recover BAG [--json]`` rewrites the files a killed recorder left, keeping
+the originals as ``*.orig``. Exit code 0 when the bag is readable afterwards.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import datetime, timezone
+from typing import Any
+
+from nutation_sim.bag import BagInfo, bag_info, recover_bag
+
+EXIT_OK = 0
+EXIT_DAMAGED = 1
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "bag",
+        help="describe or recover rosbag2 MCAP bags",
+        description="Describe or recover rosbag2 MCAP bags (ours and any rosbag2 wrote).",
+    )
+    commands = parser.add_subparsers(dest="bag_command", metavar="BAG_COMMAND")
+    parser.set_defaults(func=lambda args: _usage(parser))
+
+    info = commands.add_parser("info", help="topics, counts, duration, files, run info")
+    info.add_argument("bag", help="bag directory (or a single .mcap file)")
+    info.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    info.add_argument(
+        "--verify", action="store_true", help="decompress every chunk and check its CRC"
+    )
+    info.set_defaults(func=cmd_info)
+
+    recover = commands.add_parser("recover", help="rewrite a bag left by a killed recorder")
+    recover.add_argument("bag", help="bag directory")
+    recover.add_argument("--json", action="store_true", help="print the report as JSON")
+    recover.set_defaults(func=cmd_recover)
+
+
+def _usage(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return 2
+
+
+def _time(ns: int) -> str:
+    stamp = datetime.fromtimestamp(ns / 1e9, tz=timezone.utc)
+    return f"{stamp:%Y-%m-%d %H:%M:%S.%f} UTC ({ns} ns)"
+
+
+def _size(n: int) -> str:
+    value = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if value < 1024 or unit == "GiB":
+            return f"{value:.1f} {unit}" if unit != "B" else f"{n} B"
+        value /= 1024
+    return f"{n} B"  # pragma: no cover
+
+
+def format_info(info: BagInfo) -> str:
+    lines = [
+        f"Bag:            {info.path}",
+        f"State:          {'TRUNCATED' if info.truncated else 'damaged' if info.damaged else 'ok'}"
+        + (f" ({info.bag_state})" if info.bag_state else ""),
+        f"Storage:        mcap, chunks {', '.join(info.compression) or '-'}; "
+        f"metadata from {info.metadata_source}"
+        + (f" v{info.metadata_version}" if info.metadata_version is not None else ""),
+        f"ROS distro:     {info.ros_distro or '-'}",
+        f"Size:           {_size(info.size_bytes)} in {len(info.files)} file(s)",
+        f"Messages:       {info.message_count}",
+        f"Duration:       {info.duration:.9f} s",
+    ]
+    if info.message_count:
+        lines.append(f"Start:          {_time(info.start_time_ns)}")
+        lines.append(f"End:            {_time(info.end_time_ns)}")
+    width = max([len(t.name) for t in info.topics] + [5])
+    type_width = max([len(t.type) for t in info.topics] + [4])
+    lines.append("Topics:")
+    lines.append(f"  {'topic':<{width}}  {'type':<{type_width}}  {'count':>9}  qos")
+    for t in info.topics:
+        qos = ", ".join(f"{q.reliability}/{q.durability}" for q in t.offered_qos_profiles) or "-"
+        lines.append(f"  {t.name:<{width}}  {t.type:<{type_width}}  {t.message_count:>9}  {qos}")
+    lines.append("Files:")
+    for f in info.files:
+        flag = " TRUNCATED" if f.truncated else "" if f.has_summary else " (no summary)"
+        lines.append(f"  {f.path}  {_size(f.size_bytes)}  {f.message_count} messages{flag}")
+    if info.run_parameters is not None:
+        lines.append("Run parameters: " + json.dumps(info.run_parameters, sort_keys=True))
+    if info.run_prediction is not None:
+        lines.append("Prediction:     " + json.dumps(info.run_prediction, sort_keys=True))
+    for loss in info.losses:
+        lines.append(f"Lost:           {loss}")
+    for warning in info.warnings:
+        lines.append(f"Warning:        {warning}")
+    if info.damaged:
+        lines.append(f"Run `nutation-sim bag recover {info.path}` to rewrite the damaged files.")
+    return "\n".join(lines)
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    info = bag_info(args.bag, verify=args.verify)
+    if args.json:
+        print(json.dumps(info.to_dict(), indent=2))
+    else:
+        print(format_info(info))
+    return EXIT_DAMAGED if info.damaged else EXIT_OK
+
+
+def cmd_recover(args: argparse.Namespace) -> int:
+    report = recover_bag(args.bag)
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=2))
+    else:
+        print(report.summary())
+        for f in report.files:
+            backup = f" (original kept as {f.backup})" if f.backup else ""
+            print(f"  {f.path}: {f.status}, {f.messages} messages{backup}")
+            for loss in f.losses:
+                print(f"    lost {loss}")
+        for warning in report.warnings:
+            print(f"  warning: {warning}")
+    return EXIT_OK

@@ -1,0 +1,115 @@
+"""Cramer-Rao bounds for one damped complex exponential in complex white noise.
+
+Model: x_n = A exp(i phi) exp((alpha + i omega) t_n) + w_n with E|w_n|^2 = s2
+(complex noise variance; for equal, independent per-axis gyro noise of standard
+deviation s_g, s2 = 2 s_g^2). With mu_n the noiseless signal, the Fisher
+information of theta = (A, phi, alpha, omega) is F = (2 / s2) Re(D^H D), D the
+derivatives of mu. Since dmu/dA = mu/A, dmu/dphi = i mu, dmu/dalpha = t mu and
+dmu/domega = i t mu, and |mu_n|^2 = A^2 w_n with w_n = exp(2 alpha t_n), F splits
+into an (A, alpha) and a (phi, omega) block:
+
+    (2/s2) [[S0, A S1], [A S1, A^2 S2]]   and   (2/s2) [[A^2 S0, A^2 S1], [A^2 S1, A^2 S2]]
+
+with S_k = sum_n t_n^k w_n. Inverting either block gives
+
+    CRB(alpha) = CRB(omega) = s2 / (2 A^2) * S0 / (S0 S2 - S1^2).
+
+For uniform sampling t_n = n Ts this is estimation.md's
+s2 / (2 A^2 Ts^2) * S0 / (S0 S2 - S1^2) with S_k = sum n^k rho^n, rho = exp(2 alpha Ts);
+as alpha -> 0 it tends to 6 s2 / (A^2 Ts^2 N (N^2 - 1)). S0 S2 - S1^2 = S0^2 var_w(t),
+the weighted variance of the sample times, which is how it is computed here (no
+cancellation). A is the amplitude at the first sample time. For t_hat = ln(10)/|alpha|,
+the delta method gives var(t_hat) = (ln(10) / alpha^2)^2 CRB(alpha).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from nutation_sim.errors import ParameterError
+
+LN10 = math.log(10.0)
+
+
+def _check(amplitude: float, noise_var: float) -> None:
+    if not (math.isfinite(amplitude) and amplitude > 0.0):
+        raise ParameterError(f"amplitude must be finite and > 0, got {amplitude!r}")
+    if not (math.isfinite(noise_var) and noise_var > 0.0):
+        raise ParameterError(f"noise variance must be finite and > 0, got {noise_var!r}")
+
+
+def crb_alpha_times(t: ArrayLike, *, amplitude: float, alpha: float, noise_var: float) -> float:
+    """CRB of alpha (= CRB of omega) [1/s^2] for samples at arbitrary times ``t`` [s].
+
+    ``amplitude`` is |z| at ``t[0]`` [rad/s], ``noise_var`` the complex noise variance
+    E|w|^2 [rad^2/s^2] (2 s_g^2 for a per-axis gyro noise s_g).
+    """
+    _check(amplitude, noise_var)
+    times = np.asarray(t, dtype=float)
+    if times.ndim != 1 or times.size < 2:
+        raise ParameterError("need at least two sample times")
+    tau = times - times[0]
+    # Weights relative to the largest one, so that neither over- nor underflow matters.
+    log_w = 2.0 * alpha * tau
+    shift = float(np.max(log_w))
+    w = np.exp(log_w - shift)
+    s0 = float(np.sum(w))
+    mean = float(np.sum(w * tau)) / s0
+    var = float(np.sum(w * (tau - mean) ** 2)) / s0
+    if var <= 0.0:
+        return math.inf
+    # S0 var_w scaled back by exp(shift).
+    return noise_var / (2.0 * amplitude**2 * s0 * var * math.exp(shift))
+
+
+def crb_alpha(
+    *, amplitude: float, alpha: float, noise_var: float, dt: float, samples: int
+) -> float:
+    """CRB of alpha [1/s^2] for ``samples`` uniform samples ``dt`` [s] apart."""
+    if samples < 2:
+        raise ParameterError(f"need at least two samples, got {samples}")
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ParameterError(f"dt must be finite and > 0, got {dt!r}")
+    return crb_alpha_times(
+        np.arange(samples) * dt, amplitude=amplitude, alpha=alpha, noise_var=noise_var
+    )
+
+
+def crb_omega(
+    *, amplitude: float, alpha: float, noise_var: float, dt: float, samples: int
+) -> float:
+    """CRB of the nutation frequency [rad^2/s^2]; equal to the CRB of alpha."""
+    return crb_alpha(amplitude=amplitude, alpha=alpha, noise_var=noise_var, dt=dt, samples=samples)
+
+
+def crb_alpha_limit(*, amplitude: float, noise_var: float, dt: float, samples: int) -> float:
+    """The undamped limit 6 s2 / (A^2 Ts^2 N (N^2 - 1)) [1/s^2]."""
+    _check(amplitude, noise_var)
+    n = float(samples)
+    return 6.0 * noise_var / (amplitude**2 * dt**2 * n * (n * n - 1.0))
+
+
+def crb_t_hat(*, alpha: float, crb_alpha_value: float) -> float:
+    """Delta-method bound on var(t_hat) [s^2]: (ln(10) / alpha^2)^2 CRB(alpha)."""
+    if not (math.isfinite(alpha) and alpha < 0.0):
+        raise ParameterError(f"t_hat exists only for alpha < 0, got {alpha!r}")
+    return (LN10 / alpha**2) ** 2 * crb_alpha_value
+
+
+def fisher_information(
+    t: ArrayLike, *, amplitude: float, phase: float, alpha: float, omega: float, noise_var: float
+) -> np.ndarray:
+    """The full 4x4 Fisher matrix of (A, phi, alpha, omega), for checks.
+
+    Computed directly from F = (2/s2) Re(D^H D) without the block decomposition.
+    """
+    _check(amplitude, noise_var)
+    times = np.asarray(t, dtype=float)
+    tau = times - times[0]
+    mu = amplitude * np.exp(1j * phase + (alpha + 1j * omega) * tau)
+    d = np.stack([mu / amplitude, 1j * mu, tau * mu, 1j * tau * mu], axis=1)
+    fisher: np.ndarray = (2.0 / noise_var) * np.real(d.conj().T @ d)
+    return fisher

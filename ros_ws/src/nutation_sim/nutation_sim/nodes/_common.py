@@ -1,0 +1,223 @@
+"""Pieces every node shares: running a node, parameter descriptors, message conversion.
+
+Nothing here does physics; it converts between the core's objects and ROS messages
+and gives all nodes the same start-up and shutdown behaviour (exit code 0 on SIGINT
+and SIGTERM, a one-line error and exit code 2 on bad parameters).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from nutation_sim.errors import NutationSimError
+
+EXIT_OK = 0
+EXIT_BAD_PARAMETERS = 2
+
+# Bounds used where a parameter has no physical upper limit: finite, so that
+# rclpy's range check also rejects inf (and NaN, which fails every comparison).
+HUGE = 1.0e12
+
+
+def float_descriptor(
+    description: str,
+    low: float = 0.0,
+    high: float = HUGE,
+    *,
+    read_only: bool = False,
+) -> ParameterDescriptor:
+    """A double parameter with an enforced range [low, high]."""
+    return ParameterDescriptor(
+        description=description,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
+        read_only=read_only,
+    )
+
+
+def int_descriptor(
+    description: str, low: int, high: int, *, read_only: bool = False
+) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=description,
+        integer_range=[IntegerRange(from_value=low, to_value=high, step=1)],
+        read_only=read_only,
+    )
+
+
+def string_descriptor(
+    description: str, choices: Sequence[str] | None = None, *, read_only: bool = False
+) -> ParameterDescriptor:
+    text = description if not choices else f"{description} One of: {', '.join(choices)}."
+    return ParameterDescriptor(
+        description=text,
+        additional_constraints=f"one of {list(choices)}" if choices else "",
+        read_only=read_only,
+    )
+
+
+def reject_non_finite(params: Sequence[Parameter]) -> SetParametersResult | None:
+    """Reject NaN and inf for every double parameter (ranges catch them too; this
+    also covers parameters declared without a range)."""
+    for param in params:
+        value = param.value
+        if isinstance(value, float) and not math.isfinite(value):
+            return SetParametersResult(
+                successful=False, reason=f"{param.name} must be finite, got {value}"
+            )
+    return None
+
+
+def time_msg(seconds: float) -> TimeMsg:
+    """builtin_interfaces/Time from seconds (non-negative) [s]."""
+    total_ns = round(seconds * 1e9)
+    sec, nanosec = divmod(total_ns, 1_000_000_000)
+    return TimeMsg(sec=int(sec), nanosec=int(nanosec))
+
+
+def time_seconds(stamp: TimeMsg) -> float:
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def all_finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def run_node(
+    factory: Callable[..., Node], args: Sequence[str] | None = None, **node_kwargs: Any
+) -> int:
+    """Create a node, spin it, and shut down cleanly.
+
+    rclpy's default signal handlers turn SIGINT and SIGTERM into a context shutdown,
+    which ends ``spin`` with ExternalShutdownException (or KeyboardInterrupt): both
+    are a normal exit with code 0.
+    """
+    rclpy.init(args=list(args) if args is not None else None)
+    node: Node | None = None
+    try:
+        try:
+            node = factory(**node_kwargs)
+        except NutationSimError as exc:
+            print(f"[ERROR] {exc}", file=sys.stderr)
+            return EXIT_BAD_PARAMETERS
+        except rclpy.exceptions.ParameterException as exc:
+            print(f"[ERROR] invalid parameter: {exc}", file=sys.stderr)
+            return EXIT_BAD_PARAMETERS
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return EXIT_OK
+
+
+# --- conversions between the core's objects and nutation_msgs ----------------
+
+MODEL_IDS = {"paper": 0, "coupled": 1}
+MODEL_NAMES = {v: k for k, v in MODEL_IDS.items()}
+MOUNT_IDS = {"pivot": 0, "free": 1}
+MOUNT_NAMES = {v: k for k, v in MOUNT_IDS.items()}
+
+
+def parameters_to_msg(params: Any) -> Any:
+    """core DamperParameters -> nutation_msgs/DamperParameters."""
+    from nutation_msgs.msg import DamperParameters as DamperParametersMsg
+
+    iz = params.inertia_transverse_z
+    return DamperParametersMsg(
+        inertia_spin=float(params.inertia_spin),
+        inertia_transverse=float(params.inertia_transverse),
+        inertia_transverse_z=float(params.inertia_transverse if iz is None else iz),
+        slider_mass=float(params.slider_mass),
+        slider_offset=float(params.slider_offset),
+        slider_stiffness=float(params.slider_stiffness),
+        slider_damping=float(params.slider_damping),
+        slider_travel=float(params.slider_travel),
+        body_mass=float(params.body_mass or 0.0),
+        spin_rate=float(params.spin_rate),
+        mount=MOUNT_IDS[params.mount],
+        inertia_ratio=float(params.inertia_ratio),
+        mass_ratio=float(params.mass_ratio),
+        frequency_ratio=float(params.frequency_ratio),
+        damping_ratio=float(params.damping_ratio),
+    )
+
+
+def parameters_from_msg(msg: Any) -> Any:
+    """nutation_msgs/DamperParameters -> core DamperParameters (validated).
+
+    Raises the core's ParameterError with the reason when the values are invalid.
+    """
+    from nutation_sim.core import DamperParameters
+
+    if msg.mount not in MOUNT_NAMES:
+        from nutation_sim.errors import ParameterError
+
+        raise ParameterError(f"mount must be 0 (pivot) or 1 (free), got {msg.mount}")
+    mount = MOUNT_NAMES[msg.mount]
+    iz = float(msg.inertia_transverse_z)
+    return DamperParameters(
+        inertia_spin=float(msg.inertia_spin),
+        inertia_transverse=float(msg.inertia_transverse),
+        inertia_transverse_z=None if iz in (0.0, float(msg.inertia_transverse)) else iz,
+        slider_mass=float(msg.slider_mass),
+        slider_offset=float(msg.slider_offset),
+        slider_stiffness=float(msg.slider_stiffness),
+        slider_damping=float(msg.slider_damping),
+        slider_travel=float(msg.slider_travel),
+        body_mass=float(msg.body_mass) if mount == "free" else None,
+        spin_rate=float(msg.spin_rate),
+        mount=mount,
+    )
+
+
+def _finite_or(value: float | None, default: float = 0.0) -> float:
+    if value is None or not math.isfinite(value):
+        return default
+    return float(value)
+
+
+def prediction_to_msg(prediction: Any, stamp: TimeMsg, frame_id: str = "") -> Any:
+    """core Prediction -> nutation_msgs/DecayPrediction. Absent values become 0 with
+    their flag false: a message never carries NaN."""
+    from nutation_msgs.msg import DecayPrediction
+
+    msg = DecayPrediction()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.model = MODEL_IDS[prediction.model]
+    roots = [complex(z) for z in prediction.roots]
+    msg.roots_real = [float(z.real) for z in roots]
+    msg.roots_imag = [float(z.imag) for z in roots]
+    nut = complex(prediction.nutation_root)
+    msg.nutation_alpha = float(nut.real)
+    msg.nutation_frequency = float(nut.imag)
+    msg.stable = bool(prediction.stable)
+    msg.has_t_hat = prediction.t_hat is not None and math.isfinite(prediction.t_hat)
+    msg.t_hat = _finite_or(prediction.t_hat)
+    msg.t_hat_approx = _finite_or(prediction.t_hat_approx)
+    msg.initial_r = _finite_or(prediction.initial_r)
+    msg.y_max_approx = _finite_or(prediction.y_max_approx)
+    msg.omega_n_optimal = _finite_or(prediction.omega_n_optimal)
+    msg.spin_axis_offset = _finite_or(getattr(prediction, "spin_axis_offset", None))
+    msg.parameters = parameters_to_msg(prediction.parameters)
+    return msg

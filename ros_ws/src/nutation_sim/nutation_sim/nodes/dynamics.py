@@ -1,0 +1,512 @@
+"""The ``dynamics`` node: the spinning body and its nutation damper as a ROS 2 part.
+
+A thin shell around :class:`nutation_sim.core.Simulator`: it declares and validates
+parameters, paces the integration against a clock, converts inputs and outputs to
+messages and publishes. All names are relative, so namespaces and remaps work.
+
+Publishes
+  damper_state      nutation_msgs/DamperState   every output step
+  imu               sensor_msgs/Imu             every output step (noisy gyro, true attitude)
+  decay_prediction  nutation_msgs/DecayPrediction  transient-local; again on every parameter change
+  /clock            rosgraph_msgs/Clock         when clock_mode is "publish"
+Subscribes
+  external_torque   geometry_msgs/WrenchStamped  torque in body axes [N m], held for
+                    external_torque.hold [s] of simulation time after it arrives
+  /clock            rosgraph_msgs/Clock          when clock_mode is "external" (lockstep)
+Services
+  apply_impulse     nutation_msgs/ApplyImpulse   angular impulse in body axes [N m s]
+  reset             std_srvs/Trigger             back to the initial state, time 0
+  predict_decay     nutation_msgs/PredictDecay   analytic prediction for given parameters
+
+Clock modes (parameter ``clock_mode``, read-only):
+  "internal"  simulation time runs from 0, paced against the wall clock by time_scale;
+              stamps are the wall-clock time at start plus the simulation time.
+  "publish"   as internal, and the node publishes /clock with the simulation time
+              (stamps are simulation time): the time source for use_sim_time nodes.
+  "external"  the node follows /clock: on each tick it integrates exactly up to the tick
+              and publishes one state stamped with it. time_scale and publish_rate are
+              then set by whoever publishes /clock.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Vector3, WrenchStamped
+from nutation_msgs.msg import DamperState, DecayPrediction
+from nutation_msgs.srv import ApplyImpulse, PredictDecay
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from nutation_sim.core import InitialState, Simulator, predict
+from nutation_sim.errors import NutationSimError
+from nutation_sim.nodes._common import (
+    MODEL_IDS,
+    MODEL_NAMES,
+    float_descriptor,
+    int_descriptor,
+    parameters_from_msg,
+    prediction_to_msg,
+    reject_non_finite,
+    run_node,
+    string_descriptor,
+    time_msg,
+    time_seconds,
+)
+from nutation_sim.paramfile import parameters_from_mapping
+
+# Status bits of nutation_msgs/DamperState.
+STATUS_END_STOP = DamperState.STATUS_END_STOP
+STATUS_INPUT_REJECTED = DamperState.STATUS_INPUT_REJECTED
+STATUS_TORQUE_ACTIVE = DamperState.STATUS_TORQUE_ACTIVE
+
+LATCHED = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+STATE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST)
+
+
+@dataclass(frozen=True)
+class _Param:
+    name: str
+    default: Any
+    descriptor: Any
+
+
+# Physical parameters: (ROS name, default, description with unit, low, high).
+# Defaults are the paper's spin-table test (config/spin_table.yaml states the
+# assumptions). They change the running system immediately when set.
+_PHYSICS: tuple[tuple[str, float, str, float, float], ...] = (
+    ("inertia.spin", 0.075, "Ix, moment of inertia about the spin axis x [kg m^2]", 1e-9, 1e9),
+    ("inertia.transverse", 0.05, "Iy, moment of inertia about body y [kg m^2]", 1e-9, 1e9),
+    (
+        "inertia.transverse_z",
+        0.0,
+        "Iz about body z [kg m^2]; 0 means equal to Iy (coupled model only)",
+        0.0,
+        1e9,
+    ),
+    ("slider.mass", 0.027, "m, slider mass [kg]", 1e-12, 1e6),
+    ("slider.offset", 0.05, "a, offset of the slider's rail along x [m]", 1e-9, 1e3),
+    ("slider.stiffness", 15.5, "K, spring constant [N/m]", 1e-12, 1e12),
+    ("slider.damping", 0.65, "c, viscous damping coefficient [N s/m]", 0.0, 1e12),
+    ("slider.travel", 0.05, "L, end stops at y = +-L [m]", 1e-9, 1e3),
+    ("body.mass", 10.0, "M, body mass for mount 'free' [kg]", 1e-9, 1e12),
+)
+# Initial state: applied at start and on reset.
+_INITIAL: tuple[tuple[str, float, str, float, float], ...] = (
+    ("initial.q", 0.0, "q at t = 0 and after reset [rad/s]", -1e4, 1e4),
+    ("initial.r", 0.0, "r at t = 0 and after reset [rad/s]", -1e4, 1e4),
+    ("initial.y", 0.0, "slider position at t = 0 and after reset [m]", -1e3, 1e3),
+    ("initial.y_dot", 0.0, "slider velocity at t = 0 and after reset [m/s]", -1e6, 1e6),
+)
+
+
+def _declarations() -> list[_Param]:
+    f, i, s = float_descriptor, int_descriptor, string_descriptor
+    decl = [
+        _Param("model", "paper", s("Equations integrated.", ("paper", "coupled"), read_only=True)),
+        _Param("mount", "pivot", s("Body mounting.", ("pivot", "free"), read_only=True)),
+        _Param(
+            "spin_rate",
+            6.0 * math.pi,
+            f("p, spin rate about x at start and reset [rad/s]", 1e-6, 1e5, read_only=True),
+        ),
+    ]
+    decl += [_Param(n, d, f(text, lo, hi)) for n, d, text, lo, hi in _PHYSICS]
+    decl += [_Param(n, d, f(text, lo, hi)) for n, d, text, lo, hi in _INITIAL]
+    decl += [
+        _Param(
+            "publish_rate",
+            100.0,
+            f("Output rate in simulation time [Hz]", 1e-3, 1e5, read_only=True),
+        ),
+        _Param(
+            "time_scale",
+            1.0,
+            f("Simulation seconds per wall second; 0 runs as fast as possible [1]", 0.0, 1e6),
+        ),
+        _Param(
+            "clock_mode",
+            "internal",
+            s("Time source.", ("internal", "publish", "external"), read_only=True),
+        ),
+        _Param("frame_id", "body", s("frame_id of the published messages", read_only=True)),
+        _Param(
+            "imu.gyro_noise_density",
+            0.0,
+            f("Gyro white-noise density [rad/s/sqrt(Hz)]", 0.0, 10.0),
+        ),
+        _Param("imu.gyro_bias.x", 0.0, f("Gyro bias about x [rad/s]", -10.0, 10.0)),
+        _Param("imu.gyro_bias.y", 0.0, f("Gyro bias about y [rad/s]", -10.0, 10.0)),
+        _Param("imu.gyro_bias.z", 0.0, f("Gyro bias about z [rad/s]", -10.0, 10.0)),
+        _Param("seed", 0, i("Seed of the gyro noise generator", 0, 2**31 - 1, read_only=True)),
+        _Param(
+            "external_torque.hold",
+            0.1,
+            f("How long a received torque is applied [s of simulation time]", 0.0, 1e6),
+        ),
+        _Param(
+            "external_torque.max",
+            1e3,
+            f("Largest accepted torque magnitude; larger ones are rejected [N m]", 0.0, 1e9),
+        ),
+        _Param(
+            "max_impulse",
+            1e3,
+            f("Largest accepted angular impulse magnitude [N m s]", 0.0, 1e9),
+        ),
+        _Param(
+            "max_steps_per_tick",
+            10000,
+            i("Output steps integrated per timer tick at most (bounds the catch-up)", 1, 10**7),
+        ),
+    ]
+    return decl
+
+
+class DynamicsNode(Node):
+    """Integrates the body-slider equations and publishes its state."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("dynamics", **kwargs)
+        for p in _declarations():
+            self.declare_parameter(p.name, p.default, p.descriptor)
+        self._values: dict[str, Any] = {
+            p.name: self.get_parameter(p.name).value for p in _declarations()
+        }
+        self._model: str = self._values["model"]
+        self._clock_mode: str = self._values["clock_mode"]
+        self._frame_id: str = self._values["frame_id"]
+        self._rate: float = self._values["publish_rate"]
+        self._dt = 1.0 / self._rate
+        self._rng = np.random.default_rng(self._values["seed"])
+
+        # Raises a NutationSimError (exit code 2) when the parameters are inconsistent.
+        self._params, _, self._initial = self._physics_from(self._values)
+        self._sim = Simulator(self._params, model=self._model, initial=self._initial)
+        self._step = 0  # output steps since start or reset
+        self._rejected = 0  # inputs rejected since start
+        self._rejected_since_publish = False
+        self._torque = np.zeros(3)
+        self._torque_until = -math.inf  # simulation time [s]
+        self._clock_origin: float | None = None  # external clock time at sim t = 0 [s]
+
+        self._state_pub = self.create_publisher(DamperState, "damper_state", STATE_QOS)
+        self._imu_pub = self.create_publisher(Imu, "imu", qos_profile_sensor_data)
+        self._prediction_pub = self.create_publisher(DecayPrediction, "decay_prediction", LATCHED)
+        self._clock_pub = (
+            self.create_publisher(Clock, "/clock", 10) if self._clock_mode == "publish" else None
+        )
+        self.create_subscription(WrenchStamped, "external_torque", self._on_torque, 10)
+        self.create_service(ApplyImpulse, "apply_impulse", self._on_impulse)
+        self.create_service(Trigger, "reset", self._on_reset)
+        self.create_service(PredictDecay, "predict_decay", self._on_predict)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._wall_start = time.monotonic()
+        self._epoch_start = time.time()
+        self._steps_behind_max = 0
+        if self._clock_mode == "external":
+            self.create_subscription(Clock, "/clock", self._on_clock, 100)
+            self._timer = None
+        else:
+            # The timer only paces; each tick integrates every output step due by
+            # then, so the output rate in simulation time is exact whatever the
+            # timer's jitter. time_scale 0 ticks as often as the executor allows.
+            period = self._dt if self._values["time_scale"] <= 0 else 0.5 * self._dt
+            self._timer = self.create_timer(max(min(period, 0.01), 1e-4), self._on_timer)
+        self._publish_prediction()
+        self.get_logger().info(
+            f"{self._model} model, sigma={self._params.inertia_ratio:.4g}, "
+            f"mu={self._params.mass_ratio:.4g}, omega_n/p={self._params.frequency_ratio:.4g}, "
+            f"lambda={self._params.damping_ratio:.4g}; {self._rate:g} Hz, clock {self._clock_mode}"
+        )
+
+    # --- parameters -------------------------------------------------------
+    def _physics_from(self, values: dict[str, Any]) -> tuple[Any, str, InitialState]:
+        mapping = {k: v for k, v in values.items() if k != "inertia.transverse_z" or v > 0.0}
+        if mapping.get("mount") != "free":
+            mapping.pop("body.mass", None)
+        return parameters_from_mapping(mapping)
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        bad = reject_non_finite(params)
+        if bad is not None:
+            return bad
+        candidate = dict(self._values)
+        candidate.update({p.name: p.value for p in params})
+        physics_names = {n for n, *_ in _PHYSICS} | {n for n, *_ in _INITIAL}
+        if not any(p.name in physics_names for p in params):
+            self._values = candidate
+            return SetParametersResult(successful=True)
+        try:
+            new_params, _, new_initial = self._physics_from(candidate)
+            if any(p.name in {n for n, *_ in _PHYSICS} for p in params):
+                self._sim.set_parameters(new_params)
+        except NutationSimError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._values = candidate
+        self._params, self._initial = new_params, new_initial
+        self._publish_prediction()
+        return SetParametersResult(successful=True)
+
+    # --- time -------------------------------------------------------------
+    def _stamp(self, sim_time: float) -> Any:
+        if self._clock_mode == "external":
+            assert self._clock_origin is not None
+            return time_msg(self._clock_origin + sim_time)
+        if self._clock_mode == "publish":
+            return time_msg(sim_time)
+        return time_msg(self._epoch_start + sim_time)
+
+    def _on_timer(self) -> None:
+        scale = float(self._values["time_scale"])
+        budget = int(self._values["max_steps_per_tick"])
+        if scale > 0.0:
+            target = (time.monotonic() - self._wall_start) * scale
+            due = int(target * self._rate) - self._step
+            self._steps_behind_max = max(self._steps_behind_max, due)
+            n = min(due, budget)
+            if due > budget:
+                # Falling behind: drop the backlog instead of bursting forever, and say so.
+                self._wall_start += (due - budget) / (self._rate * scale)
+                self.get_logger().warn(
+                    f"cannot keep up with time_scale {scale:g} at {self._rate:g} Hz",
+                    throttle_duration_sec=5.0,
+                )
+        else:
+            # As fast as possible, yielding to the executor every few milliseconds
+            # so services and subscriptions are still served.
+            n = budget
+            deadline = time.monotonic() + 0.005
+        for k in range(max(n, 0)):
+            self._advance_one()
+            if scale <= 0.0 and k % 16 == 15 and time.monotonic() > deadline:
+                break
+
+    def _on_clock(self, msg: Clock) -> None:
+        now = time_seconds(msg.clock)
+        if not math.isfinite(now):
+            self._count_rejected("non-finite /clock")
+            return
+        if self._clock_origin is None:
+            self._clock_origin = now
+        target = now - self._clock_origin
+        if target < self._sim.state.t - 1e-12:
+            # The clock jumped back (a bag replay looped, a simulator reset): start over.
+            self.get_logger().info("external clock jumped back: resetting the simulation")
+            self._do_reset()
+            self._clock_origin = now
+            target = 0.0
+        if target > self._sim.state.t or self._step == 0:
+            self._integrate_to(target)
+            self._publish_state(target)
+
+    def _advance_one(self) -> None:
+        target = (self._step + 1) * self._dt
+        self._integrate_to(target)
+        self._publish_state(target)
+
+    def _integrate_to(self, target: float) -> None:
+        torque = self._torque if self._sim.state.t < self._torque_until else None
+        if torque is not None and target > self._torque_until:
+            # The torque ends inside this step: integrate to its end exactly.
+            self._sim.advance(self._torque_until, torque=torque)
+            torque = None
+        self._sim.advance(target, torque=(0.0, 0.0, 0.0) if torque is None else torque)
+        self._step += 1
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=time_msg(target)))
+
+    # --- outputs ----------------------------------------------------------
+    def _publish_state(self, sim_time: float) -> None:
+        state = self._sim.state
+        tel = self._sim.telemetry()
+        stamp = self._stamp(sim_time)
+        msg = DamperState()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self._frame_id
+        msg.model = MODEL_IDS[self._model]
+        msg.p, msg.q, msg.r = float(state.p), float(state.q), float(state.r)
+        msg.y, msg.y_dot = float(state.y), float(state.y_dot)
+        qx, qy, qz, qw = (float(v) for v in state.quaternion)
+        msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = qx, qy, qz, qw
+        sx, sy, sz = (float(v) for v in tel.spin_axis)
+        msg.spin_axis = Vector3(x=sx, y=sy, z=sz)
+        msg.nutation_angle = float(tel.nutation_angle)
+        msg.spin_axis_offset = float(tel.spin_axis_offset)
+        msg.energy = float(tel.energy)
+        msg.angular_momentum = float(tel.angular_momentum)
+        hx, hy, hz = (float(v) for v in tel.angular_momentum_body)
+        msg.angular_momentum_body = Vector3(x=hx, y=hy, z=hz)
+        active = state.t < self._torque_until
+        tx, ty, tz = (float(v) for v in (self._torque if active else (0.0, 0.0, 0.0)))
+        msg.external_torque = Vector3(x=tx, y=ty, z=tz)
+        msg.contact = int(state.contact)
+        msg.contact_count = int(state.contact_count)
+        status = int(state.status)
+        if active:
+            status |= STATUS_TORQUE_ACTIVE
+        if self._rejected_since_publish:
+            status |= STATUS_INPUT_REJECTED
+            self._rejected_since_publish = False
+        msg.status = status & 0xFF
+        self._state_pub.publish(msg)
+        self._imu_pub.publish(self._imu_msg(state, stamp))
+
+    def _imu_msg(self, state: Any, stamp: Any) -> Imu:
+        density = float(self._values["imu.gyro_noise_density"])
+        # Discrete white noise of density N sampled at f_s has sigma = N sqrt(f_s).
+        sigma = density * math.sqrt(self._rate)
+        bias = (
+            self._values["imu.gyro_bias.x"],
+            self._values["imu.gyro_bias.y"],
+            self._values["imu.gyro_bias.z"],
+        )
+        noise = self._rng.standard_normal(3) * sigma if sigma > 0 else (0.0, 0.0, 0.0)
+        msg = Imu()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self._frame_id
+        qx, qy, qz, qw = (float(v) for v in state.quaternion)
+        msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = qx, qy, qz, qw
+        # The orientation is the simulated truth: a tiny, non-zero variance says
+        # "known" (all zeros would mean "unknown" under REP 145).
+        msg.orientation_covariance = [1e-12, 0.0, 0.0, 0.0, 1e-12, 0.0, 0.0, 0.0, 1e-12]
+        msg.angular_velocity.x = float(state.p + bias[0] + noise[0])
+        msg.angular_velocity.y = float(state.q + bias[1] + noise[1])
+        msg.angular_velocity.z = float(state.r + bias[2] + noise[2])
+        var = max(sigma * sigma, 1e-12)
+        msg.angular_velocity_covariance = [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, var]
+        # No accelerometer is modelled: element 0 = -1 marks it absent (REP 145).
+        msg.linear_acceleration_covariance = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        return msg
+
+    def _publish_prediction(self) -> None:
+        try:
+            r0 = float(self._values["initial.r"])
+            pred = predict(self._params, model=self._model, initial_r=r0 if r0 != 0.0 else None)
+        except NutationSimError as exc:
+            self.get_logger().warn(f"no analytic prediction for these parameters: {exc}")
+            return
+        self._prediction_pub.publish(
+            prediction_to_msg(pred, self._stamp(self._sim.state.t), self._frame_id)
+        )
+
+    # --- inputs -----------------------------------------------------------
+    def _count_rejected(self, why: str) -> None:
+        self._rejected += 1
+        self._rejected_since_publish = True
+        self.get_logger().warn(
+            f"rejected input ({self._rejected} so far): {why}", throttle_duration_sec=2.0
+        )
+
+    def _on_torque(self, msg: WrenchStamped) -> None:
+        t = msg.wrench.torque
+        torque = np.array([t.x, t.y, t.z], dtype=float)
+        if not np.all(np.isfinite(torque)):
+            self._count_rejected(f"non-finite external torque {torque.tolist()}")
+            return
+        limit = float(self._values["external_torque.max"])
+        if float(np.linalg.norm(torque)) > limit:
+            self._count_rejected(f"external torque |{torque.tolist()}| exceeds {limit:g} N m")
+            return
+        self._torque = torque
+        hold = float(self._values["external_torque.hold"])
+        self._torque_until = self._sim.state.t + hold if np.any(torque) else -math.inf
+
+    def _on_impulse(
+        self, request: ApplyImpulse.Request, response: ApplyImpulse.Response
+    ) -> ApplyImpulse.Response:
+        v = request.impulse
+        impulse = np.array([v.x, v.y, v.z], dtype=float)
+        limit = float(self._values["max_impulse"])
+        if not np.all(np.isfinite(impulse)):
+            response.success, response.message = False, "impulse must be finite"
+            self._count_rejected(f"non-finite impulse {impulse.tolist()}")
+        elif float(np.linalg.norm(impulse)) > limit:
+            response.success = False
+            response.message = f"impulse magnitude exceeds max_impulse = {limit:g} N m s"
+            self._count_rejected(response.message)
+        else:
+            try:
+                self._sim.apply_impulse(impulse)
+            except NutationSimError as exc:
+                response.success, response.message = False, str(exc)
+                self._count_rejected(str(exc))
+            else:
+                response.success = True
+                response.message = f"impulse {impulse.tolist()} N m s applied at t = {self._sim.state.t:.6f} s"
+                self.get_logger().info(response.message)
+        s = self._sim.state
+        response.angular_velocity = Vector3(x=float(s.p), y=float(s.q), z=float(s.r))
+        return response
+
+    def _do_reset(self) -> None:
+        self._sim = Simulator(self._params, model=self._model, initial=self._initial)
+        self._step = 0
+        self._torque_until = -math.inf
+        self._wall_start = time.monotonic()
+        self._epoch_start = time.time()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._do_reset()
+        if self._clock_mode == "external":
+            self._clock_origin = None  # restart at the next tick
+        response.success = True
+        response.message = "reset to the initial state at t = 0"
+        self.get_logger().info(response.message)
+        self._publish_prediction()
+        return response
+
+    def _on_predict(
+        self, request: PredictDecay.Request, response: PredictDecay.Response
+    ) -> PredictDecay.Response:
+        model = MODEL_NAMES.get(request.model)
+        r0 = float(request.initial_r)
+        try:
+            if model is None:
+                raise NutationSimError(f"model must be 0 (paper) or 1 (coupled), got {request.model}")
+            if not math.isfinite(r0):
+                raise NutationSimError(f"initial_r must be finite, got {r0}")
+            params = parameters_from_msg(request.parameters)
+            pred = predict(params, model=model, initial_r=r0 if r0 != 0.0 else None)
+        except NutationSimError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success, response.message = True, ""
+        response.prediction = prediction_to_msg(pred, self._stamp(self._sim.state.t), self._frame_id)
+        return response
+
+    def close(self) -> None:
+        if self._steps_behind_max > 1:
+            self.get_logger().info(f"largest backlog: {self._steps_behind_max} output steps")
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node(DynamicsNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""DecayFit, the status codes and the t_hat interval."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from nutation_sim.estimation import (
+    DecayFit,
+    FitStatus,
+    damping_time,
+    damping_time_interval,
+    damping_time_std,
+)
+
+MSG = Path(__file__).resolve().parents[2] / "ros_ws/src/nutation_msgs/msg/DecayEstimate.msg"
+
+
+def test_status_codes_match_the_message() -> None:
+    text = MSG.read_text()
+    constants = dict(re.findall(r"uint8 STATUS_(\w+) = (\d+)", text))
+    assert constants, "no STATUS_ constants found in DecayEstimate.msg"
+    assert {name: int(v) for name, v in constants.items()} == {s.name: int(s) for s in FitStatus}
+
+
+def test_message_fields_exist_in_the_message() -> None:
+    text = MSG.read_text()
+    fields = set(re.findall(r"^\s*\w[\w/]*\s+(\w+)\s*(?:#|$)", text, flags=re.M))
+    fit = _fit(alpha=-0.4, alpha_std=0.01)
+    assert set(fit.message_fields()) <= fields
+
+
+def _fit(alpha: float, alpha_std: float, status: FitStatus = FitStatus.CONVERGED) -> DecayFit:
+    return DecayFit(
+        method="test",
+        status=status,
+        alpha=alpha,
+        alpha_std=alpha_std,
+        nutation_frequency=2.3,
+        nutation_frequency_std=0.01,
+        amplitude=0.05,
+        t_hat=damping_time(alpha),
+        t_hat_interval=damping_time_interval(alpha, alpha_std),
+        samples=100,
+        converged=True,
+    )
+
+
+def test_delta_method_interval_when_precise() -> None:
+    lo, hi = damping_time_interval(-0.4, 0.02)  # type: ignore[misc]
+    t_hat = math.log(10) / 0.4
+    half = 1.959964 * damping_time_std(-0.4, 0.02)  # type: ignore[operator]
+    assert (lo, hi) == pytest.approx((t_hat - half, t_hat + half), rel=1e-6)
+
+
+def test_mapped_interval_when_imprecise_is_skewed() -> None:
+    interval = damping_time_interval(-0.4, 0.1)  # relative std 0.25 > 0.2
+    assert interval is not None
+    lo, hi = interval
+    assert hi is not None
+    assert lo == pytest.approx(math.log(10) / (0.4 + 1.959964 * 0.1), rel=1e-6)
+    assert hi == pytest.approx(math.log(10) / (0.4 - 1.959964 * 0.1), rel=1e-6)
+    t_hat = math.log(10) / 0.4
+    assert hi - t_hat > t_hat - lo  # long upper tail
+
+
+def test_unbounded_and_empty_intervals() -> None:
+    assert damping_time_interval(-0.1, 0.1) == (pytest.approx(math.log(10) / 0.296, rel=1e-4), None)
+    assert damping_time_interval(0.05, 0.1) == (pytest.approx(math.log(10) / 0.146, rel=1e-4), None)
+    assert damping_time_interval(0.5, 0.1) is None
+    assert damping_time(0.0) is None
+    assert damping_time(0.3) is None
+
+
+def test_to_dict_is_json_and_message_fields_are_never_nan() -> None:
+    fit = _fit(alpha=-0.1, alpha_std=0.1, status=FitStatus.CONVERGING)
+    d = json.loads(json.dumps(fit.to_dict(), allow_nan=False))
+    assert d["t_hat_interval"][1] is None
+    assert d["status"] == "CONVERGING"
+    m = fit.message_fields()
+    assert m["t_hat_upper_bounded"] is False
+    assert m["t_hat_upper"] == 0.0
+    assert all(not (isinstance(v, float) and math.isnan(v)) for v in m.values())
