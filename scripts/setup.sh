@@ -50,6 +50,13 @@ if [ ! -x "$VENV/bin/python" ]; then
   fi
 fi
 
+# Keep the generated trees out of git whatever the top-level .gitignore says
+# (as `python -m venv` does from Python 3.13 on): a '*' .gitignore in each.
+for d in "$VENV" "$BUILD" "$INSTALL" "$ROOT/ros_ws/log$SUFFIX"; do
+  mkdir -p "$d"
+  [ -f "$d/.gitignore" ] || printf '# Created by scripts/setup.sh\n*\n' >"$d/.gitignore"
+done
+
 REQS=(requirements/python.txt requirements/build.txt requirements/dev.txt)
 [ "$SYSTEM_ROS" = 1 ] || REQS+=("requirements/ros-$DISTRO.txt")
 STAMP="$VENV/.nutation-requirements"

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import os
 import random
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from nutation_sim.bag import BagWriter, Qos, SchemaStore
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -45,8 +46,9 @@ class Messages:
         self._state = t[DAMPER_STATE]
 
     def header(self, i: int, frame: str = "body") -> Any:
-        return self._header(stamp=self._time(sec=i // 100, nanosec=(i % 100) * 10_000_000),
-                            frame_id=frame)
+        return self._header(
+            stamp=self._time(sec=i // 100, nanosec=(i % 100) * 10_000_000), frame_id=frame
+        )
 
     def string(self, i: int) -> bytes:
         data = bytes(self.ts.serialize_cdr(self._string(data=f"hello nutation {i}"), STRING))
@@ -121,5 +123,3 @@ def write_bag(
             bag.write(topic, data, t)
             written.append((topic, t, data))
     return written
-
-

@@ -25,9 +25,7 @@ from nutation_sim.bag import SchemaStore
 @pytest.fixture(scope="session")
 def schema_store() -> SchemaStore:
     """Definitions from the ament index, nutation_msgs from the source tree if not built."""
-    store = SchemaStore(
-        prefixes=prefixes(), package_paths={"nutation_msgs": NUTATION_MSGS_SRC}
-    )
+    store = SchemaStore(prefixes=prefixes(), package_paths={"nutation_msgs": NUTATION_MSGS_SRC})
     if not (STRING in store and IMU in store):
         pytest.skip("std_msgs/sensor_msgs definitions not found; set AMENT_PREFIX_PATH")
     return store
@@ -58,8 +56,10 @@ def string_bag(tmp_path: Path, schema_store: SchemaStore, messages: Messages) ->
         path = tmp_path / name
         options.setdefault("chunk_size", 2048)
         options.setdefault("chunk_interval", 0.0)
-        entries = [("/chatter", STRING, 1_000_000_000 + 1_000_000 * i, messages.string(i))
-                   for i in range(n)]
+        entries = [
+            ("/chatter", STRING, 1_000_000_000 + 1_000_000 * i, messages.string(i))
+            for i in range(n)
+        ]
         return path, write_bag(path, entries, store=schema_store, **options)
 
     return make

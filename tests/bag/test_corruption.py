@@ -36,22 +36,20 @@ def _chunks(path: Path) -> list[tuple[int, int]]:
     with path.open("rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None
-    return [(c.chunk_start_offset, c.chunk_start_offset + c.chunk_length)
-            for c in summary.chunk_indexes]
+    return [
+        (c.chunk_start_offset, c.chunk_start_offset + c.chunk_length) for c in summary.chunk_indexes
+    ]
 
 
 def _messages_per_chunk(path: Path) -> list[int]:
-    from mcap.reader import make_reader
-    from mcap.stream_reader import breakup_chunk
     from mcap.records import Chunk, Message
-    from mcap.stream_reader import StreamReader
+    from mcap.stream_reader import StreamReader, breakup_chunk
 
     counts = []
     with path.open("rb") as f:
         for record in StreamReader(f, emit_chunks=True).records:
             if isinstance(record, Chunk):
                 counts.append(sum(isinstance(r, Message) for r in breakup_chunk(record)))
-    del make_reader
     return counts
 
 
@@ -70,8 +68,9 @@ def _read_all(path: Path, **options: Any) -> list[tuple[str, int, bytes]]:
         return [(m.topic, m.log_time_ns, m.data) for m in reader.messages()]
 
 
-def test_truncated_file_at_several_offsets(string_bag: Callable[..., Any],
-                                           damaged_copy: Callable[[Path], Path]) -> None:
+def test_truncated_file_at_several_offsets(
+    string_bag: Callable[..., Any], damaged_copy: Callable[[Path], Path]
+) -> None:
     bag, written = string_bag(400)
     mcap = bag / "strings_0.mcap"
     size = mcap.stat().st_size
@@ -79,8 +78,19 @@ def test_truncated_file_at_several_offsets(string_bag: Callable[..., Any],
     per_chunk = _messages_per_chunk(mcap)
     assert len(chunks) >= 8
     mid_chunk = (chunks[3][0] + chunks[3][1]) // 2
-    offsets = [0, 5, 8, 30, chunks[0][0] + 3, mid_chunk, chunks[3][1], chunks[5][1] + 4,
-               chunks[-1][1] - 1, size - 40, size - 1]
+    offsets = [
+        0,
+        5,
+        8,
+        30,
+        chunks[0][0] + 3,
+        mid_chunk,
+        chunks[3][1],
+        chunks[5][1] + 4,
+        chunks[-1][1] - 1,
+        size - 40,
+        size - 1,
+    ]
     for cut in offsets:
         copy = damaged_copy(bag)
         with (copy / mcap.name).open("r+b") as f:
@@ -121,9 +131,9 @@ def test_bit_flipped_chunk_is_reported_with_file_and_offset(
         byte = f.read(1)
         f.seek(-1, 1)
         f.write(bytes([byte[0] ^ 0x10]))
-    with BagReader(copy) as reader:  # the summary is intact, so opening works
-        with pytest.raises(BagCorruptError) as excinfo:
-            list(reader.messages())
+    # the summary is intact, so opening works; reading the chunk does not
+    with BagReader(copy) as reader, pytest.raises(BagCorruptError) as excinfo:
+        list(reader.messages())
     assert excinfo.value.offset == start and excinfo.value.path.name == mcap.name
     assert f"byte {start}" in str(excinfo.value)
     before, after = sum(per_chunk[:2]), sum(per_chunk[:3])
@@ -138,9 +148,9 @@ def test_bit_flipped_chunk_is_reported_with_file_and_offset(
     assert _read_all(copy) == written[:before] + written[after:]
 
 
-def test_random_bit_flips_never_leak_or_lie(string_bag: Callable[..., Any],
-                                            damaged_copy: Callable[[Path], Path],
-                                            schema_store: SchemaStore) -> None:
+def test_random_bit_flips_never_leak_or_lie(
+    string_bag: Callable[..., Any], damaged_copy: Callable[[Path], Path], schema_store: SchemaStore
+) -> None:
     bag, written = string_bag(120, chunk_size=1024)
     with BagWriter(bag, schemas=schema_store, overwrite=True, chunk_size=1024) as w:
         w.add_topic("/chatter", STRING)
@@ -185,7 +195,8 @@ def test_missing_metadata_yaml_is_rebuilt_from_mcap(string_bag: Callable[..., An
         assert reader.metadata is None and reader.metadata_source == "mcap"
         assert any("metadata.yaml is missing" in w for w in reader.warnings)
         assert [(t.name, t.type, t.message_count) for t in reader.topics] == [
-            ("/chatter", STRING, 100)]
+            ("/chatter", STRING, 100)
+        ]
         assert [(m.topic, m.log_time_ns, m.data) for m in reader.messages()] == written
     assert bag_info(bag).metadata_source == "mcap"
     report = recover_bag(bag)
@@ -212,8 +223,11 @@ def test_bad_yaml(string_bag: Callable[..., Any]) -> None:
 
 def test_unknown_storage_id(string_bag: Callable[..., Any]) -> None:
     bag, _ = string_bag(10)
-    text = (bag / "metadata.yaml").read_text().replace("storage_identifier: mcap",
-                                                      "storage_identifier: sqlite3")
+    text = (
+        (bag / "metadata.yaml")
+        .read_text()
+        .replace("storage_identifier: mcap", "storage_identifier: sqlite3")
+    )
     (bag / "metadata.yaml").write_text(text)
     for call in (BagReader, bag_info, recover_bag):
         with pytest.raises(BagError) as excinfo:
@@ -231,7 +245,7 @@ def test_missing_bag_and_missing_file(tmp_path: Path, string_bag: Callable[..., 
         BagReader(tmp_path / "empty")
     bag, _ = string_bag(10)
     (bag / "strings_0.mcap").unlink()
-    with pytest.raises(BagNotFoundError, match="lists strings_0.mcap"):
+    with pytest.raises(BagNotFoundError, match=r"lists strings_0\.mcap"):
         BagReader(bag)
 
 
@@ -245,8 +259,9 @@ def test_not_an_mcap_file(tmp_path: Path) -> None:
     assert (tmp_path / "junk" / "junk_0.mcap.orig").exists()
 
 
-def test_corrupt_summary_is_detected(string_bag: Callable[..., Any],
-                                     damaged_copy: Callable[[Path], Path]) -> None:
+def test_corrupt_summary_is_detected(
+    string_bag: Callable[..., Any], damaged_copy: Callable[[Path], Path]
+) -> None:
     bag, written = string_bag(200)
     copy = damaged_copy(bag)
     path = copy / "strings_0.mcap"
@@ -283,8 +298,9 @@ def test_disk_full_is_typed_and_keeps_flushed_data(
     tmp_path: Path, schema_store: SchemaStore, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     original = BagWriter._open_output
-    monkeypatch.setattr(BagWriter, "_open_output",
-                        lambda self, p: _FullDisk(original(self, p), 30_000))
+    monkeypatch.setattr(
+        BagWriter, "_open_output", lambda self, p: _FullDisk(original(self, p), 30_000)
+    )
     bag = tmp_path / "full"
     writer = BagWriter(bag, schemas=schema_store, chunk_size=2000, chunk_interval=0.0)
     writer.add_topic("/raw", STRING)

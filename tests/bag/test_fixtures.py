@@ -1,4 +1,4 @@
-"""Bags written by rosbag2 itself (../shared/fixtures/rosbag2) read with the right types and counts."""
+"""Bags rosbag2 itself wrote (../shared/fixtures/rosbag2): right types and counts."""
 
 from __future__ import annotations
 
@@ -22,8 +22,14 @@ EXPECTED = {
     "wbag": {
         name: ("std_msgs/msg/String", count)
         for name, count in {
-            "HHH": 726, "GGG": 731, "FFF": 772, "EEE": 804,
-            "CCC": 742, "DDD": 753, "BBB": 742, "AAA": 804,
+            "HHH": 726,
+            "GGG": 731,
+            "FFF": 772,
+            "EEE": 804,
+            "CCC": 742,
+            "DDD": 753,
+            "BBB": 742,
+            "AAA": 804,
         }.items()
     },
 }

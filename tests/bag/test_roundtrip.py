@@ -8,6 +8,7 @@ from typing import Any
 
 import pytest
 import yaml
+from bag_helpers import DAMPER_STATE, IMU, STRING, VECTOR3_STAMPED, Messages, random_payload
 
 from nutation_sim.bag import (
     BagExistsError,
@@ -21,8 +22,6 @@ from nutation_sim.bag import (
     write_run_info,
 )
 from nutation_sim.bag.writer import BAG_STATE_KEY
-
-from bag_helpers import DAMPER_STATE, IMU, STRING, VECTOR3_STAMPED, Messages, random_payload
 
 
 def _mixed(messages: Messages, n: int) -> list[tuple[str, str, int, bytes]]:
@@ -44,8 +43,9 @@ def _mixed(messages: Messages, n: int) -> list[tuple[str, str, int, bytes]]:
     return out
 
 
-def _write(path: Path, entries: list[tuple[str, str, int, bytes]], store: SchemaStore,
-           **options: Any) -> None:
+def _write(
+    path: Path, entries: list[tuple[str, str, int, bytes]], store: SchemaStore, **options: Any
+) -> None:
     with BagWriter(path, schemas=store, **options) as bag:
         for topic, typ, _, _ in entries:
             bag.add_topic(topic, typ, qos=[Qos(), Qos.latched()])
@@ -53,17 +53,18 @@ def _write(path: Path, entries: list[tuple[str, str, int, bytes]], store: Schema
             bag.write(topic, data, t, publish_time_ns=t - 5)
 
 
-def test_round_trip_is_bit_exact(tmp_path: Path, schema_store: SchemaStore,
-                                 messages: Messages) -> None:
+def test_round_trip_is_bit_exact(
+    tmp_path: Path, schema_store: SchemaStore, messages: Messages
+) -> None:
     entries = _mixed(messages, 600)
     _write(tmp_path / "bag", entries, schema_store, chunk_size=8192)
     with BagReader(tmp_path / "bag") as reader:
         assert reader.warnings == []
         assert reader.message_count == 600
-        got = [(r.topic, r.type, r.log_time_ns, r.publish_time_ns, r.data)
-               for r in reader.records()]
-        expected = sorted(((tp, ty, t, t - 5, d) for tp, ty, t, d in entries),
-                          key=lambda e: e[2])
+        got = [
+            (r.topic, r.type, r.log_time_ns, r.publish_time_ns, r.data) for r in reader.records()
+        ]
+        expected = sorted(((tp, ty, t, t - 5, d) for tp, ty, t, d in entries), key=lambda e: e[2])
         assert got == expected
         types = {t.name: (t.type, t.message_count) for t in reader.topics}
         assert types["/imu"] == (IMU, 120)
@@ -81,8 +82,9 @@ def test_messages_are_in_log_time_order_when_written_out_of_order(
 ) -> None:
     rng = random.Random(3)
     times = [rng.randrange(0, 10**9) for _ in range(3000)]
-    with BagWriter(tmp_path / "bag", schemas=schema_store, chunk_size=1500,
-                   max_file_size=6000) as bag:
+    with BagWriter(
+        tmp_path / "bag", schemas=schema_store, chunk_size=1500, max_file_size=6000
+    ) as bag:
         bag.add_topic("/raw", STRING)
         for i, t in enumerate(times):
             bag.write("/raw", i.to_bytes(4, "little"), t)
@@ -94,8 +96,9 @@ def test_messages_are_in_log_time_order_when_written_out_of_order(
     assert sorted(int.from_bytes(m.data, "little") for m in got) == list(range(3000))
 
 
-def test_time_and_topic_filters(tmp_path: Path, schema_store: SchemaStore,
-                                messages: Messages) -> None:
+def test_time_and_topic_filters(
+    tmp_path: Path, schema_store: SchemaStore, messages: Messages
+) -> None:
     entries = _mixed(messages, 200)
     _write(tmp_path / "bag", entries, schema_store, chunk_size=2000)
     start, stop = entries[50][2], entries[150][2]
@@ -104,8 +107,7 @@ def test_time_and_topic_filters(tmp_path: Path, schema_store: SchemaStore,
         with pytest.raises(BagUsageError, match="no topic /nope"):
             list(reader.messages(topics=["/nope"]))
     expected = [e for e in entries if e[0] in ("/imu", "/raw") and start <= e[2] < stop]
-    assert [(m.topic, m.log_time_ns, m.data) for m in got] == [(e[0], e[2], e[3])
-                                                                for e in expected]
+    assert [(m.topic, m.log_time_ns, m.data) for m in got] == [(e[0], e[2], e[3]) for e in expected]
 
 
 def test_split_by_size(tmp_path: Path, schema_store: SchemaStore, messages: Messages) -> None:
@@ -140,28 +142,44 @@ def test_split_by_duration(tmp_path: Path, schema_store: SchemaStore) -> None:
         assert [m.data for m in reader.messages()] == [bytes([i]) for i in range(100)]
 
 
-def test_metadata_yaml_is_rosbag2_v9(tmp_path: Path, schema_store: SchemaStore,
-                                     messages: Messages) -> None:
+def test_metadata_yaml_is_rosbag2_v9(
+    tmp_path: Path, schema_store: SchemaStore, messages: Messages
+) -> None:
     _write(tmp_path / "bag", _mixed(messages, 50), schema_store)
     doc = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())
     info = doc["rosbag2_bagfile_information"]
     assert list(info) == [
-        "version", "storage_identifier", "duration", "starting_time", "message_count",
-        "topics_with_message_count", "compression_format", "compression_mode",
-        "relative_file_paths", "files", "custom_data", "ros_distro",
+        "version",
+        "storage_identifier",
+        "duration",
+        "starting_time",
+        "message_count",
+        "topics_with_message_count",
+        "compression_format",
+        "compression_mode",
+        "relative_file_paths",
+        "files",
+        "custom_data",
+        "ros_distro",
     ]
     assert info["version"] == 9 and info["storage_identifier"] == "mcap"
     assert info["custom_data"][BAG_STATE_KEY] == "complete"
     topic = info["topics_with_message_count"][0]["topic_metadata"]
-    assert set(topic) == {"name", "type", "serialization_format", "offered_qos_profiles",
-                          "type_description_hash"}
+    assert set(topic) == {
+        "name",
+        "type",
+        "serialization_format",
+        "offered_qos_profiles",
+        "type_description_hash",
+    }
     assert topic["offered_qos_profiles"][0]["reliability"] == "reliable"
     assert topic["offered_qos_profiles"][1]["durability"] == "transient_local"
     assert topic["type_description_hash"].startswith("RIHS01_")
 
 
-def test_mcap_records_follow_the_ros2_profile(tmp_path: Path, schema_store: SchemaStore,
-                                              messages: Messages) -> None:
+def test_mcap_records_follow_the_ros2_profile(
+    tmp_path: Path, schema_store: SchemaStore, messages: Messages
+) -> None:
     from mcap.reader import make_reader
 
     _write(tmp_path / "bag", _mixed(messages, 50), schema_store)
@@ -172,8 +190,12 @@ def test_mcap_records_follow_the_ros2_profile(tmp_path: Path, schema_store: Sche
         assert summary is not None
         assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
         imu = next(s for s in summary.schemas.values() if s.name == IMU).data.decode()
-        for dep in ("std_msgs/msg/Header", "builtin_interfaces/msg/Time",
-                    "geometry_msgs/msg/Quaternion", "geometry_msgs/msg/Vector3"):
+        for dep in (
+            "std_msgs/msg/Header",
+            "builtin_interfaces/msg/Time",
+            "geometry_msgs/msg/Quaternion",
+            "geometry_msgs/msg/Vector3",
+        ):
             assert f"{'=' * 80}\nMSG: {dep}\n" in imu
             assert imu.count(f"MSG: {dep}\n") == 1
         for channel in summary.channels.values():
@@ -186,16 +208,22 @@ def test_mcap_records_follow_the_ros2_profile(tmp_path: Path, schema_store: Sche
         assert "rosbag2" in names
 
 
-def test_rosbags_anyreader_reads_our_bag(tmp_path: Path, schema_store: SchemaStore,
-                                         messages: Messages) -> None:
+def test_rosbags_anyreader_reads_our_bag(
+    tmp_path: Path, schema_store: SchemaStore, messages: Messages
+) -> None:
     from rosbags.highlevel import AnyReader
 
     entries = _mixed(messages, 300)
     _write(tmp_path / "bag", entries, schema_store, chunk_size=4096, max_file_size=16_000)
     with AnyReader([tmp_path / "bag"]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts == {"/chatter": 60, "/body/rate": 60, "/imu": 60,
-                          "/damper/state": 60, "/raw": 60}
+        assert counts == {
+            "/chatter": 60,
+            "/body/rate": 60,
+            "/imu": 60,
+            "/damper/state": 60,
+            "/raw": 60,
+        }
         seen = []
         for connection, t, raw in reader.messages():
             if connection.topic != "/raw":
@@ -204,8 +232,9 @@ def test_rosbags_anyreader_reads_our_bag(tmp_path: Path, schema_store: SchemaSto
     assert seen == sorted(((e[0], e[2], e[3]) for e in entries), key=lambda s: s[1])
 
 
-def test_mcap_library_and_ros2_decoder_read_our_bag(tmp_path: Path, schema_store: SchemaStore,
-                                                    messages: Messages) -> None:
+def test_mcap_library_and_ros2_decoder_read_our_bag(
+    tmp_path: Path, schema_store: SchemaStore, messages: Messages
+) -> None:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -224,8 +253,9 @@ def test_mcap_library_and_ros2_decoder_read_our_bag(tmp_path: Path, schema_store
     assert state.p == pytest.approx(3.0)
 
 
-def test_run_info_travels_in_record_and_custom_data(tmp_path: Path,
-                                                    schema_store: SchemaStore) -> None:
+def test_run_info_travels_in_record_and_custom_data(
+    tmp_path: Path, schema_store: SchemaStore
+) -> None:
     params = {"spin_rate": 3.0, "slider_mass": 0.1, "mount": "pivot"}
     prediction = {"t_hat": 41.7, "nutation_frequency": 1.25, "stable": True}
     path = tmp_path / "bag"
@@ -238,7 +268,8 @@ def test_run_info_travels_in_record_and_custom_data(tmp_path: Path,
             write_run_info(bag, {"spin_rate": float("nan")}, {})
     meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["custom_data"]["nutation_sim.parameters"] == (
-        '{"mount": "pivot", "slider_mass": 0.1, "spin_rate": 3.0}')
+        '{"mount": "pivot", "slider_mass": 0.1, "spin_rate": 3.0}'
+    )
     with BagReader(path) as reader:
         run = read_run_info(reader)
         assert run is not None and run.source == "mcap"

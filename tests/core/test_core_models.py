@@ -151,15 +151,19 @@ def paper_check_failures(params: DamperParameters, rhs: Rhs) -> list[str]:
             failures.add("euler")
 
         # Lagrange: d/dt(dL/dy') - dL/dy + dF/dy' = 0, by numerical differentiation.
+        # L is quadratic in y and y', and dL/dy' linear in the state, so central
+        # differences with O(1) steps are exact and keep round-off small.
         def dl_dyd(s: np.ndarray) -> float:
             e = np.zeros(9)
-            e[4] = 1e-4
-            return (paper_lagrangian(params, s + e) - paper_lagrangian(params, s - e)) / 2e-4
+            e[4] = 0.5
+            return (paper_lagrangian(params, s + e) - paper_lagrangian(params, s - e)) / 1.0
 
         e_y = np.zeros(9)
-        e_y[3] = 1e-6
-        dl_dy = (paper_lagrangian(params, x + e_y) - paper_lagrangian(params, x - e_y)) / 2e-6
-        residual = float(directional(dl_dyd, x, xd)) - dl_dy + c * yd
+        e_y[3] = 0.05
+        dl_dy = (paper_lagrangian(params, x + e_y) - paper_lagrangian(params, x - e_y)) / 0.1
+        step = 0.1 / float(np.linalg.norm(xd))
+        d_dt = (dl_dyd(x + step * xd) - dl_dyd(x - step * xd)) / (2 * step)
+        residual = d_dt - dl_dy + c * yd
         if abs(residual) > 1e-6 * m * params.spin_rate**2 * max(a, params.slider_travel):
             failures.add("lagrange")
         if kinematics_error(rhs, x) > 1e-7:
@@ -368,6 +372,9 @@ def test_coupled_invariants_over_1000_nutation_periods_damped() -> None:
     h_inertial = np.array([rotate(x[5:9], angular_momentum_body(x[:9], C)) for x in states])
     assert np.max(np.abs(h_inertial - h_inertial[0])) / np.linalg.norm(h_inertial[0]) < 1e-9
     assert np.all(np.diff(e) <= 1e-11 * e[0])  # never rises
-    assert e[-1] < e[0] * (1 - 1e-3)  # and really falls
+    # ... and really falls: most of the energy above the pure spin about x with the
+    # same |H| (the minimum for a major-axis spinner) is gone.
+    excess = e[0] - np.linalg.norm(h_inertial[0]) ** 2 / (2 * C.ix)
+    assert e[0] - e[-1] > 0.5 * excess
     # dE/dt = -c y'^2, integrated: E(t) + D(t) = E(0).
     np.testing.assert_allclose(e + dissipated, e[0], rtol=1e-9)

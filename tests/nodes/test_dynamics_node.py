@@ -18,7 +18,7 @@ from std_srvs.srv import Trigger
 from nutation_sim.nodes.dynamics import DynamicsNode
 from nutation_sim.nodes._common import time_msg, time_seconds
 
-from .conftest import Collector, RosHarness
+from ros_harness import Collector, RosHarness
 
 LATCHED = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -37,7 +37,8 @@ def stamps(messages: list) -> np.ndarray:
 
 
 def test_publish_rate_is_exact_in_simulation_time(ros: RosHarness) -> None:
-    make_dynamics(ros, publish_rate=200.0, time_scale=0.0, clock_mode="publish")
+    # time_scale 4 (800 messages/s) lets the probe, on the same executor, take every one.
+    make_dynamics(ros, publish_rate=200.0, time_scale=4.0, clock_mode="publish")
     probe = ros.node("probe")
     states = Collector(ros, probe, DamperState, "damper_state", 1000)
     imu = Collector(ros, probe, Imu, "imu", qos_profile_sensor_data)
@@ -106,7 +107,7 @@ def test_two_namespaced_instances_do_not_cross_talk(ros: RosHarness) -> None:
 
 
 def test_impulse_changes_rates_and_reset_restores(ros: RosHarness) -> None:
-    node = make_dynamics(ros, time_scale=0.0, clock_mode="publish")
+    node = make_dynamics(ros, time_scale=5.0, clock_mode="publish")
     probe = ros.node("probe")
     impulse = probe.create_client(ApplyImpulse, "apply_impulse")
     reset = probe.create_client(Trigger, "reset")
@@ -122,9 +123,11 @@ def test_impulse_changes_rates_and_reset_restores(ros: RosHarness) -> None:
     # Just after the impulse, r has jumped by about impulse / Iy (the slider adds a
     # little inertia in the coupled model; the paper model is exact).
     assert reply.angular_velocity.z == pytest.approx(before.r + 0.01 / iy, abs=0.3 * 0.01 / iy)
-    n = len(states.messages)
-    states.wait_for(n + 20)
-    assert max(abs(m.r) for m in states.messages[n:]) > 0.05 * 0.01 / iy
+    # The nutation the impulse started shows up in the published states.
+    ros.spin_until(
+        lambda: any(abs(m.r) > 0.5 * 0.01 / iy for m in states.messages),
+        what="the impulse's nutation in damper_state",
+    )
 
     bad = ApplyImpulse.Request()
     bad.impulse.x = math.nan
@@ -134,9 +137,12 @@ def test_impulse_changes_rates_and_reset_restores(ros: RosHarness) -> None:
     reply = ros.call(reset, Trigger.Request())
     assert reply.success
     n = len(states.messages)
-    states.wait_for(n + 5)
-    after = [m for m in states.messages[n:] if time_seconds(m.header.stamp) < 0.02]
-    assert after, "no message with a restarted clock after reset"
+
+    def restarted() -> list:
+        return [m for m in states.messages[n:] if time_seconds(m.header.stamp) < 0.05]
+
+    ros.spin_until(lambda: len(restarted()) >= 3, what="states with a restarted clock")
+    after = restarted()
     assert all(abs(m.r) < 1e-9 and abs(m.q) < 1e-9 for m in after)
 
 
@@ -172,10 +178,10 @@ def test_bad_parameters_are_rejected_and_old_value_kept(
 def test_inconsistent_parameters_rejected_with_reason(ros: RosHarness) -> None:
     node = make_dynamics(ros, time_scale=0.0)
     # A minor-axis spinner (Ix < Iy) is outside the paper model.
-    results = node.set_parameters([Parameter("inertia.spin", value=0.01)])
+    results = node.set_parameters([Parameter("inertia.spin", value=0.2)])
     assert not results[0].successful
     assert "inertia" in results[0].reason.lower() or "sigma" in results[0].reason.lower()
-    assert node.get_parameter("inertia.spin").value == pytest.approx(0.075)
+    assert node.get_parameter("inertia.spin").value == pytest.approx(0.48)
 
 
 def test_parameter_change_republishes_prediction(ros: RosHarness) -> None:
@@ -232,3 +238,15 @@ def test_non_finite_torque_rejected_and_flagged(ros: RosHarness) -> None:
     active = [m for m in states.messages if m.status & DamperState.STATUS_TORQUE_ACTIVE]
     assert active[0].external_torque.z == pytest.approx(0.05)
     assert all(math.isfinite(m.r) for m in states.messages)
+
+
+def test_node_defaults_equal_spin_table_config(ros: RosHarness, repo_root) -> None:
+    from nutation_sim.paramfile import load_parameter_file
+
+    config = load_parameter_file(
+        repo_root / "ros_ws/src/nutation_sim/config/spin_table.yaml", "dynamics"
+    )
+    node = make_dynamics(ros, time_scale=0.0)
+    for name, value in config.items():
+        if node.has_parameter(name) and not name.startswith("initial."):
+            assert node.get_parameter(name).value == pytest.approx(value), name

@@ -16,7 +16,7 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from nutation_msgs.msg import DamperState
 
-from .conftest import Collector, RosHarness
+from ros_harness import Collector, RosHarness
 
 EXECUTABLES = ("dynamics", "estimator", "recorder", "player", "nutation-sim")
 

@@ -66,7 +66,7 @@ def seed_poles(
     z: np.ndarray,
     *,
     order: int,
-    max_points: int = 400,
+    max_points: int = 64,
 ) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Pencil seed on the first gap-free stretch of (t, z), block-averaged if long.
 

@@ -117,7 +117,14 @@ def run_node(
         except rclpy.exceptions.ParameterException as exc:
             print(f"[ERROR] invalid parameter: {exc}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
-        rclpy.spin(node)
+        try:
+            rclpy.spin(node)
+        except Exception:
+            # A signal shuts the context down while a callback is publishing; the
+            # callback then fails with "context is invalid". That is a shutdown, not
+            # an error; anything else is re-raised.
+            if node.context.ok():
+                raise
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -95,11 +95,11 @@ class _Param:
 
 
 # Physical parameters: (ROS name, default, description with unit, low, high).
-# Defaults are the paper's spin-table test (config/spin_table.yaml states the
-# assumptions). They change the running system immediately when set.
+# Defaults are the paper's spin-table test, equal to config/spin_table.yaml (which
+# states the assumptions; a test keeps the two equal). They change the running system immediately when set.
 _PHYSICS: tuple[tuple[str, float, str, float, float], ...] = (
-    ("inertia.spin", 0.075, "Ix, moment of inertia about the spin axis x [kg m^2]", 1e-9, 1e9),
-    ("inertia.transverse", 0.05, "Iy, moment of inertia about body y [kg m^2]", 1e-9, 1e9),
+    ("inertia.spin", 0.48, "Ix, moment of inertia about the spin axis x [kg m^2]", 1e-9, 1e9),
+    ("inertia.transverse", 0.4, "Iy, moment of inertia about body y [kg m^2]", 1e-9, 1e9),
     (
         "inertia.transverse_z",
         0.0,
@@ -107,12 +107,12 @@ _PHYSICS: tuple[tuple[str, float, str, float, float], ...] = (
         0.0,
         1e9,
     ),
-    ("slider.mass", 0.027, "m, slider mass [kg]", 1e-12, 1e6),
-    ("slider.offset", 0.05, "a, offset of the slider's rail along x [m]", 1e-9, 1e3),
-    ("slider.stiffness", 15.5, "K, spring constant [N/m]", 1e-12, 1e12),
-    ("slider.damping", 0.65, "c, viscous damping coefficient [N s/m]", 0.0, 1e12),
-    ("slider.travel", 0.05, "L, end stops at y = +-L [m]", 1e-9, 1e3),
-    ("body.mass", 10.0, "M, body mass for mount 'free' [kg]", 1e-9, 1e12),
+    ("slider.mass", 0.24, "m, slider mass [kg]", 1e-12, 1e6),
+    ("slider.offset", 0.15, "a, offset of the slider's rail along x [m]", 1e-9, 1e3),
+    ("slider.stiffness", 103.1807922507486, "K, spring constant [N/m]", 1e-12, 1e12),
+    ("slider.damping", 4.976282763286233, "c, viscous damping coefficient [N s/m]", 0.0, 1e12),
+    ("slider.travel", 0.025, "L, end stops at y = +-L [m]", 1e-9, 1e3),
+    ("body.mass", 20.0, "M, body mass for mount 'free' [kg]", 1e-9, 1e12),
 )
 # Initial state: applied at start and on reset.
 _INITIAL: tuple[tuple[str, float, str, float, float], ...] = (
@@ -121,6 +121,10 @@ _INITIAL: tuple[tuple[str, float, str, float, float], ...] = (
     ("initial.y", 0.0, "slider position at t = 0 and after reset [m]", -1e3, 1e3),
     ("initial.y_dot", 0.0, "slider velocity at t = 0 and after reset [m/s]", -1e6, 1e6),
 )
+
+
+_PHYSICS_NAMES = frozenset(n for n, *_ in _PHYSICS)
+_INITIAL_NAMES = frozenset(n for n, *_ in _INITIAL)
 
 
 def _declarations() -> list[_Param]:
@@ -205,7 +209,11 @@ class DynamicsNode(Node):
 
         # Raises a NutationSimError (exit code 2) when the parameters are inconsistent.
         self._params, _, self._initial = self._physics_from(self._values)
-        self._sim = Simulator(self._params, model=self._model, initial=self._initial)
+        self._sim = self._new_simulator(self._initial)
+        # A parameter change restarts the core's Simulator from the current state;
+        # these carry simulation time and the contact count across such restarts.
+        self._sim_t0 = 0.0  # simulation time at which self._sim started [s]
+        self._contacts_before = 0
         self._step = 0  # output steps since start or reset
         self._rejected = 0  # inputs rejected since start
         self._rejected_since_publish = False
@@ -245,8 +253,27 @@ class DynamicsNode(Node):
         )
 
     # --- parameters -------------------------------------------------------
+    def _new_simulator(self, initial: InitialState) -> Simulator:
+        # 'flag': a failed step holds the last finite state and sets DIVERGED,
+        # so nothing non-finite is ever published.
+        return Simulator(
+            self._params,
+            model=self._model,
+            initial=initial,
+            on_failure="flag",
+            max_torque=float(self._values["external_torque.max"]),
+            max_impulse=float(self._values["max_impulse"]),
+        )
+
+    def _now(self) -> float:
+        """Simulation time [s]."""
+        return self._sim_t0 + self._sim.state.t
+
     def _physics_from(self, values: dict[str, Any]) -> tuple[Any, str, InitialState]:
-        mapping = {k: v for k, v in values.items() if k != "inertia.transverse_z" or v > 0.0}
+        names = _PHYSICS_NAMES | _INITIAL_NAMES | {"model", "mount", "spin_rate"}
+        mapping = {k: v for k, v in values.items() if k in names}
+        if mapping.get("inertia.transverse_z") == 0.0:
+            del mapping["inertia.transverse_z"]  # 0 means "equal to Iy"
         if mapping.get("mount") != "free":
             mapping.pop("body.mass", None)
         return parameters_from_mapping(mapping)
@@ -257,16 +284,34 @@ class DynamicsNode(Node):
             return bad
         candidate = dict(self._values)
         candidate.update({p.name: p.value for p in params})
-        physics_names = {n for n, *_ in _PHYSICS} | {n for n, *_ in _INITIAL}
-        if not any(p.name in physics_names for p in params):
+        if not any(p.name in _PHYSICS_NAMES | _INITIAL_NAMES for p in params):
             self._values = candidate
             return SetParametersResult(successful=True)
         try:
             new_params, _, new_initial = self._physics_from(candidate)
-            if any(p.name in {n for n, *_ in _PHYSICS} for p in params):
-                self._sim.set_parameters(new_params)
+            restart = any(p.name in _PHYSICS_NAMES for p in params)
+            if restart:
+                # The system changed: carry on from the current state with the new values.
+                st = self._sim.state
+                here = InitialState(
+                    q=st.q,
+                    r=st.r,
+                    y=max(-new_params.slider_travel, min(new_params.slider_travel, st.y)),
+                    y_dot=st.y_dot,
+                    p=st.p,
+                    attitude=st.quaternion,
+                )
+                old_params, self._params = self._params, new_params
+                try:
+                    sim = self._new_simulator(here)
+                finally:
+                    self._params = old_params
         except NutationSimError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        if restart:
+            self._sim_t0 += self._sim.state.t
+            self._contacts_before += self._sim.state.contact_count
+            self._sim = sim
         self._values = candidate
         self._params, self._initial = new_params, new_initial
         self._publish_prediction()
@@ -275,8 +320,8 @@ class DynamicsNode(Node):
     # --- time -------------------------------------------------------------
     def _stamp(self, sim_time: float) -> Any:
         if self._clock_mode == "external":
-            assert self._clock_origin is not None
-            return time_msg(self._clock_origin + sim_time)
+            # Before the first tick there is no origin yet: stamp with simulation time.
+            return time_msg((self._clock_origin or 0.0) + sim_time)
         if self._clock_mode == "publish":
             return time_msg(sim_time)
         return time_msg(self._epoch_start + sim_time)
@@ -314,13 +359,13 @@ class DynamicsNode(Node):
         if self._clock_origin is None:
             self._clock_origin = now
         target = now - self._clock_origin
-        if target < self._sim.state.t - 1e-12:
+        if target < self._now() - 1e-12:
             # The clock jumped back (a bag replay looped, a simulator reset): start over.
             self.get_logger().info("external clock jumped back: resetting the simulation")
             self._do_reset()
             self._clock_origin = now
             target = 0.0
-        if target > self._sim.state.t or self._step == 0:
+        if target > self._now() or self._step == 0:
             self._integrate_to(target)
             self._publish_state(target)
 
@@ -330,12 +375,13 @@ class DynamicsNode(Node):
         self._publish_state(target)
 
     def _integrate_to(self, target: float) -> None:
-        torque = self._torque if self._sim.state.t < self._torque_until else None
+        torque = self._torque if self._now() < self._torque_until else None
         if torque is not None and target > self._torque_until:
             # The torque ends inside this step: integrate to its end exactly.
-            self._sim.advance(self._torque_until, torque=torque)
+            self._sim.advance(self._torque_until - self._sim_t0, torque=torque)
             torque = None
-        self._sim.advance(target, torque=(0.0, 0.0, 0.0) if torque is None else torque)
+        zero = (0.0, 0.0, 0.0)
+        self._sim.advance(target - self._sim_t0, torque=zero if torque is None else torque)
         self._step += 1
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=time_msg(target)))
@@ -361,11 +407,11 @@ class DynamicsNode(Node):
         msg.angular_momentum = float(tel.angular_momentum)
         hx, hy, hz = (float(v) for v in tel.angular_momentum_body)
         msg.angular_momentum_body = Vector3(x=hx, y=hy, z=hz)
-        active = state.t < self._torque_until
+        active = self._now() < self._torque_until
         tx, ty, tz = (float(v) for v in (self._torque if active else (0.0, 0.0, 0.0)))
         msg.external_torque = Vector3(x=tx, y=ty, z=tz)
         msg.contact = int(state.contact)
-        msg.contact_count = int(state.contact_count)
+        msg.contact_count = int(self._contacts_before + state.contact_count)
         status = int(state.status)
         if active:
             status |= STATUS_TORQUE_ACTIVE
@@ -411,7 +457,7 @@ class DynamicsNode(Node):
             self.get_logger().warn(f"no analytic prediction for these parameters: {exc}")
             return
         self._prediction_pub.publish(
-            prediction_to_msg(pred, self._stamp(self._sim.state.t), self._frame_id)
+            prediction_to_msg(pred, self._stamp(self._now()), self._frame_id)
         )
 
     # --- inputs -----------------------------------------------------------
@@ -434,7 +480,7 @@ class DynamicsNode(Node):
             return
         self._torque = torque
         hold = float(self._values["external_torque.hold"])
-        self._torque_until = self._sim.state.t + hold if np.any(torque) else -math.inf
+        self._torque_until = self._now() + hold if np.any(torque) else -math.inf
 
     def _on_impulse(
         self, request: ApplyImpulse.Request, response: ApplyImpulse.Response
@@ -457,14 +503,18 @@ class DynamicsNode(Node):
                 self._count_rejected(str(exc))
             else:
                 response.success = True
-                response.message = f"impulse {impulse.tolist()} N m s applied at t = {self._sim.state.t:.6f} s"
+                response.message = (
+                    f"impulse {impulse.tolist()} N m s applied at t = {self._now():.6f} s"
+                )
                 self.get_logger().info(response.message)
         s = self._sim.state
         response.angular_velocity = Vector3(x=float(s.p), y=float(s.q), z=float(s.r))
         return response
 
     def _do_reset(self) -> None:
-        self._sim = Simulator(self._params, model=self._model, initial=self._initial)
+        self._sim = self._new_simulator(self._initial)
+        self._sim_t0 = 0.0
+        self._contacts_before = 0
         self._step = 0
         self._torque_until = -math.inf
         self._wall_start = time.monotonic()
@@ -496,7 +546,7 @@ class DynamicsNode(Node):
             response.success, response.message = False, str(exc)
             return response
         response.success, response.message = True, ""
-        response.prediction = prediction_to_msg(pred, self._stamp(self._sim.state.t), self._frame_id)
+        response.prediction = prediction_to_msg(pred, self._stamp(self._now()), self._frame_id)
         return response
 
     def close(self) -> None:
