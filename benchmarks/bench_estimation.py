@@ -23,16 +23,16 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-import platform  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
+import argparse
+import json
+import math
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "ros_ws" / "src" / "nutation_sim"))
@@ -66,7 +66,7 @@ def _covers(interval: tuple[float, float | None] | None) -> bool:
 
 def efficiency(snr_db: float, duration: float, runs: int, seed: int) -> dict[str, Any]:
     rng = np.random.default_rng(seed)
-    n = int(round(duration * RATE))
+    n = round(duration * RATE)
     noise_var = AMPLITUDE**2 / 10 ** (snr_db / 10)
     bound = crb_alpha(amplitude=AMPLITUDE, alpha=ALPHA, noise_var=noise_var, dt=1 / RATE, samples=n)
     est: dict[str, list[float]] = {"ekf": [], "batch": []}

@@ -47,7 +47,13 @@ COPY docker/ca/ docker/ca/
 RUN if [ -n "$CA_BUNDLE" ]; then export PIP_CERT="$PWD/docker/ca/$CA_BUNDLE"; fi \
  && bash scripts/setup.sh "$ROS" --venv-only
 
-# 2. The sources, and the colcon build of ros_ws (a few seconds).
+# 2. The interfaces alone (rosidl generation and C/C++ compilation take ~40 s):
+#    rebuilt only when ros_ws/src/nutation_msgs changes.
+COPY ros_ws/src/nutation_msgs/ ros_ws/src/nutation_msgs/
+RUN bash scripts/setup.sh "$ROS"
+
+# 3. The rest of the sources; colcon then finds nutation_msgs up to date and
+#    installs the Python package nutation_sim (~10 s).
 COPY . .
 RUN bash scripts/setup.sh "$ROS" \
  && chmod +x docker/entrypoint.sh

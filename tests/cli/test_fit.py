@@ -71,7 +71,9 @@ def test_json_output(good_csv: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert d["samples"] == 600
 
 
-def test_online_reports_first_convergence(good_csv: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_online_reports_first_convergence(
+    good_csv: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     code, out, _ = _run(["fit", str(good_csv), "--online", "--json"], capsys)
     assert code == 0
     d = json.loads(out)
@@ -107,7 +109,7 @@ BAD_CASES = {
     "not_a_number": ("t,q,r\n0,0.1,abc\n", "not a number"),
     "too_few": ("t,q,r\n0,0.1,0.2\n0.01,0.1,0.2\n", "at least"),
     "non_monotonic": (
-        "t,q,r\n" + "".join(f"{t},0.1,0.2\n" for t in [0, 0.01, 0.02, 0.015] + list(range(1, 20))),
+        "t,q,r\n" + "".join(f"{t},0.1,0.2\n" for t in [0, 0.01, 0.02, 0.015, *range(1, 20)]),
         "not strictly increasing",
     ),
     "empty": ("", "empty"),

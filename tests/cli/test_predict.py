@@ -16,11 +16,29 @@ from nutation_sim.cli.main import main
 CONFIG = Path(__file__).resolve().parents[2] / "ros_ws" / "src" / "nutation_sim" / "config"
 SRC = Path(__file__).resolve().parents[2] / "ros_ws" / "src" / "nutation_sim"
 GROUPS = [
-    "--spin-rate", str(6 * math.pi), "--inertia-ratio", "1.2", "--mass-ratio", "1.35e-2",
-    "--frequency-ratio", "1.1", "--damping-ratio", "0.5",
+    "--spin-rate",
+    str(6 * math.pi),
+    "--inertia-ratio",
+    "1.2",
+    "--mass-ratio",
+    "1.35e-2",
+    "--frequency-ratio",
+    "1.1",
+    "--damping-ratio",
+    "0.5",
 ]
-KEYS = {"model", "roots", "nutation_root", "t_hat", "t_hat_approx", "y_max_approx",
-        "omega_n_optimal", "stable", "parameters", "groups"}
+KEYS = {
+    "model",
+    "roots",
+    "nutation_root",
+    "t_hat",
+    "t_hat_approx",
+    "y_max_approx",
+    "omega_n_optimal",
+    "stable",
+    "parameters",
+    "groups",
+}
 
 
 def run_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict[str, object]:
@@ -33,7 +51,7 @@ def run_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict[str, object
 @pytest.mark.parametrize("model", ["paper", "coupled"])
 def test_json_for_both_models(model: str, capsys: pytest.CaptureFixture[str]) -> None:
     data = run_json(capsys, *GROUPS, "--initial-r", "0.3", "--model", model)
-    assert KEYS <= set(data)
+    assert set(data) >= KEYS
     assert data["model"] == model and data["stable"] is True
     assert len(data["roots"]) == 4 and all(len(r) == 2 for r in data["roots"])
     assert 2.0 < data["t_hat"] < 6.0
@@ -48,10 +66,20 @@ def test_groups_and_si_give_the_same_answer(capsys: pytest.CaptureFixture[str]) 
     si = by_groups["parameters"]
     by_si = run_json(
         capsys,
-        "--spin-rate", repr(si["spin_rate"]), "--inertia-spin", repr(si["inertia_spin"]),
-        "--inertia-transverse", "0.4", "--slider-mass", repr(si["slider_mass"]),
-        "--slider-offset", "0.15", "--slider-stiffness", repr(si["slider_stiffness"]),
-        "--slider-damping", repr(si["slider_damping"]),
+        "--spin-rate",
+        repr(si["spin_rate"]),
+        "--inertia-spin",
+        repr(si["inertia_spin"]),
+        "--inertia-transverse",
+        "0.4",
+        "--slider-mass",
+        repr(si["slider_mass"]),
+        "--slider-offset",
+        "0.15",
+        "--slider-stiffness",
+        repr(si["slider_stiffness"]),
+        "--slider-damping",
+        repr(si["slider_damping"]),
     )
     assert by_si["t_hat"] == pytest.approx(by_groups["t_hat"], rel=1e-12)
     assert by_si["y_max_approx"] is None  # no r0 given
@@ -75,8 +103,15 @@ def test_params_files(name: str, capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_flags_override_the_file(capsys: pytest.CaptureFixture[str]) -> None:
     base = run_json(capsys, "--params", str(CONFIG / "fig3.yaml"))
-    changed = run_json(capsys, "--params", str(CONFIG / "fig3.yaml"), "--frequency-ratio", "1.3",
-                       "--model", "coupled")
+    changed = run_json(
+        capsys,
+        "--params",
+        str(CONFIG / "fig3.yaml"),
+        "--frequency-ratio",
+        "1.3",
+        "--model",
+        "coupled",
+    )
     assert changed["groups"]["frequency_ratio"] == pytest.approx(1.3)
     assert changed["groups"]["mass_ratio"] == pytest.approx(base["groups"]["mass_ratio"])
     assert changed["model"] == "coupled"
@@ -86,7 +121,11 @@ def _cli(*argv: str) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "PYTHONPATH": str(SRC)}
     return subprocess.run(
         [sys.executable, "-m", "nutation_sim", "predict", *argv],
-        capture_output=True, text=True, env=env, timeout=60, check=False,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+        check=False,
     )
 
 
@@ -102,8 +141,9 @@ def _cli(*argv: str) -> subprocess.CompletedProcess[str]:
         ([*GROUPS, "--mount", "free"], "body_mass"),
     ],
 )
-def test_bad_input_one_line_exit_2(argv: list[str], needle: str | None,
-                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_input_one_line_exit_2(
+    argv: list[str], needle: str | None, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["predict", *argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err

@@ -50,7 +50,7 @@ def _si(params: DamperParameters) -> tuple[float, ...]:
 
 def laplace_matrix(params: DamperParameters, s: complex) -> np.ndarray:
     """The paper's transformed equations, unknowns (q*, r*, y*), as printed."""
-    p, omega, m, a, k, c, iy = _si(params)
+    p, omega, m, a, k, _c, iy = _si(params)
     lam, wn = params.damping_ratio, params.omega_n
     return np.array(
         [
@@ -64,7 +64,7 @@ def laplace_matrix(params: DamperParameters, s: complex) -> np.ndarray:
 
 def paper_transforms(params: DamperParameters, s: complex) -> np.ndarray:
     """q*/r0, r*/r0, y*/r0 exactly as printed in the paper."""
-    p, omega, m, a, k, c, iy = _si(params)
+    p, omega, _m, a, k, _c, iy = _si(params)
     lam, wn, mu = params.damping_ratio, params.omega_n, params.mass_ratio
     delta = (
         s**4
@@ -77,9 +77,9 @@ def paper_transforms(params: DamperParameters, s: complex) -> np.ndarray:
     return np.array([-omega * bracket, s * bracket, a * (omega**2 + p * omega)]) / delta
 
 
-def linearised_paper(params: DamperParameters):  # noqa: ANN201 - a test-local rhs
+def linearised_paper(params: DamperParameters):
     """The paper's four equations with r^2 dropped, state (q, r, y, y')."""
-    p, omega, m, a, k, c, iy = _si(params)
+    p, omega, m, a, k, _c, iy = _si(params)
     lam, wn = params.damping_ratio, params.omega_n
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
@@ -148,9 +148,7 @@ def _groups(params: DamperParameters) -> tuple[float, float, float, float, float
 def test_decay_rate_matches_integration_of_the_linearised_equations(
     case: str, spin_table: DamperParameters
 ) -> None:
-    params = {"spin_table": spin_table, "fig3": figure_case(8.79), "fig5": figure_case(18.8)}[
-        case
-    ]
+    params = {"spin_table": spin_table, "fig3": figure_case(8.79), "fig5": figure_case(18.8)}[case]
     root = nutation_root(params, "paper")
     # Start in the slow mode's neighbourhood and let the slider modes die out (their
     # decay rates are > 2/s here): after 25 s they are below 1e-20.
@@ -244,7 +242,7 @@ def test_approximate_formula_agrees_for_small_mass_ratio() -> None:
     assert pred.t_hat is not None and pred.t_hat_approx is not None
     assert pred.t_hat_approx == pytest.approx(pred.t_hat, rel=0.02)
     # F/2 against its definition: the real part of the bracket at s = i Omega.
-    p, omega, m, a, k, c, iy = _si(params)
+    p, omega, m, a, k, _c, iy = _si(params)
     s = 1j * omega
     wn, lam = params.omega_n, params.damping_ratio
     y_over_r = params.inertia_ratio * a * p * omega / (s * (s**2 + 2 * lam * wn * s + wn**2 - p**2))
@@ -321,7 +319,10 @@ def test_coupled_decay_differs_from_paper_at_first_order() -> None:
     """
     for sigma in (1.1, 1.3, 1.6, 1.9):
         params = DamperParameters.from_groups(
-            spin_rate=10.0, inertia_ratio=sigma, mass_ratio=1e-6, frequency_ratio=1.4,
+            spin_rate=10.0,
+            inertia_ratio=sigma,
+            mass_ratio=1e-6,
+            frequency_ratio=1.4,
             damping_ratio=0.3,
         )
         comparison = analytic.compare_models(params)
@@ -355,7 +356,9 @@ def test_spin_axis_offsets(spin_table: DamperParameters) -> None:
     assert abs(delta[0]) < 1e-15
     assert delta[1] == pytest.approx(-r0 / (spin_table.spin_rate + omega), rel=1e-9)
     linear = analytic.spin_axis_final_offset_linear(spin_table, r0)
-    assert linear == pytest.approx(r0 / (spin_table.spin_rate + omega), rel=3 * spin_table.mass_ratio)
+    assert linear == pytest.approx(
+        r0 / (spin_table.spin_rate + omega), rel=3 * spin_table.mass_ratio
+    )
 
 
 def test_prediction_to_dict_is_json(spin_table: DamperParameters) -> None:

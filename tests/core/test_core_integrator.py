@@ -34,13 +34,21 @@ from nutation_sim.errors import IntegrationError, ParameterError
 def pinning_case() -> DamperParameters:
     """omega_n < p: the paper's unstable case, the slider runs out to a stop."""
     return DamperParameters.from_groups(
-        spin_rate=6 * math.pi, inertia_ratio=1.2, mass_ratio=1.35e-2, frequency_ratio=0.8,
-        damping_ratio=0.2, inertia_transverse=0.4, slider_offset=0.15, slider_travel=0.01,
+        spin_rate=6 * math.pi,
+        inertia_ratio=1.2,
+        mass_ratio=1.35e-2,
+        frequency_ratio=0.8,
+        damping_ratio=0.2,
+        inertia_transverse=0.4,
+        slider_offset=0.15,
+        slider_travel=0.01,
     )
 
 
 @pytest.mark.parametrize("model", ["paper", "coupled"])
-def test_lands_exactly_on_t_end_and_matches_a_reference(model: str, spin_table: DamperParameters) -> None:
+def test_lands_exactly_on_t_end_and_matches_a_reference(
+    model: str, spin_table: DamperParameters
+) -> None:
     initial = InitialState(q=0.05, r=0.3, y=0.002)
     sim = Simulator(spin_table, model, initial)
     times = [0.001 * k for k in range(1, 1501)] + [1.5 + math.pi / 10]
@@ -49,8 +57,12 @@ def test_lands_exactly_on_t_end_and_matches_a_reference(model: str, spin_table: 
         assert state.t == t
     rhs = get_rhs(model)
     ref = solve_ivp(
-        lambda t, x: rhs(t, x, spin_table, None), (0, times[-1]),
-        initial.as_vector(spin_table.spin_rate), method="DOP853", rtol=1e-12, atol=1e-14,
+        lambda t, x: rhs(t, x, spin_table, None),
+        (0, times[-1]),
+        initial.as_vector(spin_table.spin_rate),
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-14,
     )
     np.testing.assert_allclose(sim.state.as_array(), ref.y[:, -1], atol=2e-8)
     assert sim.state.status == 0 and sim.state.contact_count == 0
@@ -93,19 +105,23 @@ def test_end_stop_pins_the_slider_when_omega_n_below_p(model: str) -> None:
 
 def test_impacts_keep_angular_momentum_and_lose_energy() -> None:
     params = lively(slider_travel=0.01, slider_damping=0.0)
-    traj = simulate(params, "coupled", InitialState(q=0.8, r=0.5), duration=5.0, rate=400.0,
-                    restitution=0.7)
+    traj = simulate(
+        params, "coupled", InitialState(q=0.8, r=0.5), duration=5.0, rate=400.0, restitution=0.7
+    )
     assert traj.contact_count[-1] > 5
     np.testing.assert_allclose(traj.angular_momentum, traj.angular_momentum[0], rtol=1e-9)
     assert traj.energy[-1] < traj.energy[0]
     assert np.all(np.diff(traj.energy) <= 1e-9 * traj.energy[0])  # c = 0: only impacts dissipate
-    elastic = simulate(params, "coupled", InitialState(q=0.8, r=0.5), duration=5.0, rate=400.0,
-                       restitution=1.0)
+    elastic = simulate(
+        params, "coupled", InitialState(q=0.8, r=0.5), duration=5.0, rate=400.0, restitution=1.0
+    )
     np.testing.assert_allclose(elastic.energy, elastic.energy[0], rtol=1e-8)
 
 
 @pytest.mark.parametrize("model", ["paper", "coupled"])
-def test_impulse_changes_rates_through_the_inertia(model: str, spin_table: DamperParameters) -> None:
+def test_impulse_changes_rates_through_the_inertia(
+    model: str, spin_table: DamperParameters
+) -> None:
     sim = Simulator(spin_table, model)
     impulse = np.array([0.01, -0.02, 0.03])
     before = sim.state.as_array()
@@ -122,8 +138,12 @@ def test_impulse_changes_rates_through_the_inertia(model: str, spin_table: Dampe
         m, a = spin_table.slider_mass, spin_table.slider_offset
         np.testing.assert_allclose(
             expected,
-            impulse / [spin_table.inertia_spin, spin_table.inertia_transverse + m * a * a,
-                       spin_table.inertia_transverse],
+            impulse
+            / [
+                spin_table.inertia_spin,
+                spin_table.inertia_transverse + m * a * a,
+                spin_table.inertia_transverse,
+            ],
             rtol=1e-12,
         )
     np.testing.assert_allclose(after[:3] - before[:3], expected, rtol=1e-12)
@@ -131,7 +151,9 @@ def test_impulse_changes_rates_through_the_inertia(model: str, spin_table: Dampe
 
 
 @pytest.mark.parametrize("model", ["paper", "coupled"])
-def test_impulse_is_the_limit_of_a_short_torque_pulse(model: str, spin_table: DamperParameters) -> None:
+def test_impulse_is_the_limit_of_a_short_torque_pulse(
+    model: str, spin_table: DamperParameters
+) -> None:
     impulse = np.array([0.0, 0.004, 0.006])
     kicked = Simulator(spin_table, model)
     kicked.apply_impulse(impulse)
@@ -158,7 +180,9 @@ def test_bad_torque_rejected_and_flagged(bad: object, spin_table: DamperParamete
 
 
 @pytest.mark.parametrize("bad", [(math.nan, 0, 0), (0, 0, 1e9)])
-def test_bad_impulse_rejected(bad: tuple[float, float, float], spin_table: DamperParameters) -> None:
+def test_bad_impulse_rejected(
+    bad: tuple[float, float, float], spin_table: DamperParameters
+) -> None:
     sim = Simulator(spin_table)
     with pytest.raises(ParameterError, match="angular impulse"):
         sim.apply_impulse(bad)
@@ -177,18 +201,20 @@ def test_time_must_not_go_backwards(spin_table: DamperParameters) -> None:
 def test_torque_spins_up_the_body(spin_table: DamperParameters) -> None:
     sim = Simulator(spin_table, "paper")
     sim.advance(2.0, torque=(0.05, 0.0, 0.0))
-    assert sim.state.p == pytest.approx(spin_table.spin_rate + 0.05 * 2.0 / spin_table.inertia_spin,
-                                        rel=1e-10)
+    assert sim.state.p == pytest.approx(
+        spin_table.spin_rate + 0.05 * 2.0 / spin_table.inertia_spin, rel=1e-10
+    )
 
 
 @pytest.mark.parametrize("mode", ["raise", "flag"])
-def test_failure_never_returns_non_finite(mode: str, spin_table: DamperParameters,
-                                          monkeypatch: pytest.MonkeyPatch) -> None:
+def test_failure_never_returns_non_finite(
+    mode: str, spin_table: DamperParameters, monkeypatch: pytest.MonkeyPatch
+) -> None:
     sim = Simulator(spin_table, "coupled", InitialState(r=0.2), on_failure=mode)  # type: ignore[arg-type]
     sim.advance(0.5)
     good = sim.state.as_array()
 
-    def broken(x, C, nx, ny, nz):  # noqa: ANN001, ANN202 - stands in for a kernel
+    def broken(x, C, nx, ny, nz):
         return tuple([math.nan] * 9)
 
     monkeypatch.setattr(sim, "_kernel", broken)
@@ -213,7 +239,7 @@ def test_reset_and_initial_validation(spin_table: DamperParameters) -> None:
     assert sim.advance(0.3) == first
     with pytest.raises(ParameterError, match="outside the end stops"):
         Simulator(spin_table, initial=InitialState(y=1.0))
-    with pytest.raises(ParameterError, match="initial.q"):
+    with pytest.raises(ParameterError, match=r"initial.q"):
         InitialState(q=math.nan)
     with pytest.raises(ParameterError, match="quaternion"):
         InitialState(attitude=(0.0, 0.0, 0.0, 0.0))
@@ -238,7 +264,9 @@ def test_paper_test_scenario_spin_axis_settles_at_the_predicted_offset(
     assert traj.nutation_angle[six] < 0.1 * traj.nutation_angle[kick]
 
 
-def test_stepping_speed_at_1khz(spin_table: DamperParameters, capsys: pytest.CaptureFixture[str]) -> None:
+def test_stepping_speed_at_1khz(
+    spin_table: DamperParameters, capsys: pytest.CaptureFixture[str]
+) -> None:
     rates = {}
     for model in ("paper", "coupled"):
         sim = Simulator(spin_table, model, InitialState(r=0.3))
@@ -248,8 +276,10 @@ def test_stepping_speed_at_1khz(spin_table: DamperParameters, capsys: pytest.Cap
             sim.advance(k * 1e-3)
         rates[model] = calls / (time.perf_counter() - start)
     with capsys.disabled():
-        print(f"\n[benchmark] advance() calls per second at 1 kHz output: "
-              f"paper {rates['paper']:.0f}, coupled {rates['coupled']:.0f}")
+        print(
+            f"\n[benchmark] advance() calls per second at 1 kHz output: "
+            f"paper {rates['paper']:.0f}, coupled {rates['coupled']:.0f}"
+        )
     # Comfortably faster than real time even on a loaded machine.
     assert min(rates.values()) > 2000
 

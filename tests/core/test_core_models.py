@@ -58,7 +58,7 @@ def random_states(params: DamperParameters, n: int = 8) -> list[np.ndarray]:
     return out
 
 
-def directional(fun: Callable[[np.ndarray], np.ndarray | float], x: np.ndarray, v: np.ndarray):  # noqa: ANN201
+def directional(fun: Callable[[np.ndarray], np.ndarray | float], x: np.ndarray, v: np.ndarray):
     h = 1e-6 / max(1.0, float(np.linalg.norm(v)))
     return (np.asarray(fun(x + h * v)) - np.asarray(fun(x - h * v))) / (2 * h)
 
@@ -68,7 +68,7 @@ def kinematics_error(rhs: Rhs, x: np.ndarray) -> float:
     xd = rhs(x)
     worst = 0.0
     for e in np.eye(3):
-        lhs = directional(lambda s: rotate(s[5:9], e), x, xd)
+        lhs = directional(lambda s, e=e: rotate(s[5:9], e), x, xd)
         expected = rotate(x[5:9], np.cross(x[:3], e))
         worst = max(worst, float(np.max(np.abs(lhs - expected))))
     return worst
@@ -96,7 +96,12 @@ PAPER_TERMS = (
 def paper_variant(params: DamperParameters, flip: str | None = None) -> Rhs:
     """The published equations, with optionally one term's sign flipped."""
     s = {term: (-1.0 if term == flip else 1.0) for term in PAPER_TERMS}
-    ix, iy, m, a = params.inertia_spin, params.inertia_transverse, params.slider_mass, params.slider_offset
+    ix, iy, m, a = (
+        params.inertia_spin,
+        params.inertia_transverse,
+        params.slider_mass,
+        params.slider_offset,
+    )
     lam, wn = params.damping_ratio, params.omega_n
 
     def rhs(x: np.ndarray) -> np.ndarray:
@@ -177,7 +182,11 @@ def paper_check_failures(params: DamperParameters, rhs: Rhs) -> list[str]:
         jac[:, col] = ((rhs(x0 + dx) - rhs(x0 - dx)) / 2e-7)[[1, 2, 3, 4]]
     g = params.to_groups()
     roots = characteristic_roots(
-        g["spin_rate"], g["inertia_ratio"], g["mass_ratio"], g["frequency_ratio"], g["damping_ratio"]
+        g["spin_rate"],
+        g["inertia_ratio"],
+        g["mass_ratio"],
+        g["frequency_ratio"],
+        g["damping_ratio"],
     )
     if not np.allclose(np.sort_complex(np.linalg.eigvals(jac)), roots, rtol=1e-5, atol=1e-6):
         failures.add("quartic")
@@ -242,11 +251,15 @@ def coupled_variant(params: DamperParameters, flip: str | None = None) -> Rhs:
             w, np.cross(w, rho)
         )
         M = np.zeros((4, 4))
-        M[:3, :3] = inertia + s["slider_inertia"] * C.m * (rho @ rho * np.eye(3) - np.outer(rho, rho))
+        M[:3, :3] = inertia + s["slider_inertia"] * C.m * (
+            rho @ rho * np.eye(3) - np.outer(rho, rho)
+        )
         M[:3, 3] = M[3, :3] = s["coupling"] * C.m * np.cross(rho, j)
         M[3, 3] = C.m
         f = np.zeros(4)
-        f[:3] = -s["gyroscopic"] * np.cross(w, inertia @ w) - s["slider_moment"] * C.m * np.cross(rho, b)
+        f[:3] = -s["gyroscopic"] * np.cross(w, inertia @ w) - s["slider_moment"] * C.m * np.cross(
+            rho, b
+        )
         f[3] = -s["spring"] * C.k * y - s["damper"] * C.c * yd - s["rail_inertial"] * C.m * b @ j
         acc = np.linalg.solve(M, f)
         wq = w * s["attitude"]
@@ -310,9 +323,11 @@ def test_coupled_torque_does_work_and_changes_momentum() -> None:
 def test_free_mount_uses_the_reduced_mass() -> None:
     pivot = lively()
     free = pivot.replace(mount="free", body_mass=3 * pivot.slider_mass)
-    reduced = pivot.replace(slider_mass=0.75 * pivot.slider_mass,
-                            slider_stiffness=pivot.slider_stiffness,
-                            slider_damping=pivot.slider_damping)
+    reduced = pivot.replace(
+        slider_mass=0.75 * pivot.slider_mass,
+        slider_stiffness=pivot.slider_stiffness,
+        slider_damping=pivot.slider_damping,
+    )
     x = random_states(pivot)[0]
     np.testing.assert_allclose(coupled_rhs(0.0, x, free), coupled_rhs(0.0, x, reduced), rtol=1e-13)
 
@@ -342,8 +357,15 @@ def _long_run(params: DamperParameters, periods: int) -> tuple[np.ndarray, np.nd
     omega = abs(params.nutation_frequency)
     duration = periods * 2 * math.pi / omega
     x0 = [params.spin_rate, 0.5, 0.3, 0.01, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
-    sol = solve_ivp(rhs, (0, duration), x0, method="DOP853", rtol=1e-11, atol=1e-13,
-                    t_eval=np.linspace(0, duration, 2001))
+    sol = solve_ivp(
+        rhs,
+        (0, duration),
+        x0,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-13,
+        t_eval=np.linspace(0, duration, 2001),
+    )
     assert sol.success
     return sol.t, sol.y.T, duration
 

@@ -71,9 +71,11 @@ def test_node_only_keys_are_ignored_and_misspelt_physics_rejected(tmp_path: Path
     extra = {"publish_rate": 1000.0, "imu.noise": 0.1, "use_sim_time": True, "frame_id": "body"}
     params, model, initial = parameters_from_mapping({**mapping, **extra, "initial.r": 0.2})
     assert model == "paper" and initial.r == 0.2 and params.slider_mass == 0.5
-    with pytest.raises(ParameterError, match="unknown parameter 'slider.stifness'.*'slider.stiffness'"):
+    with pytest.raises(
+        ParameterError, match=r"unknown parameter 'slider.stifness'.*'slider.stiffness'"
+    ):
         parameters_from_mapping({**mapping, "slider.stifness": 3.0})
-    with pytest.raises(ParameterError, match="initial.r must be finite"):
+    with pytest.raises(ParameterError, match=r"initial.r must be finite"):
         parameters_from_mapping({**mapping, "initial.r": math.inf})
     with pytest.raises(ParameterError, match="model must be one of"):
         parameters_from_mapping({**mapping, "model": "exact"})

@@ -26,9 +26,7 @@ def test_groups_round_trip(spin_table: DamperParameters) -> None:
     groups = spin_table.to_groups()
     for name, value in SPIN_TABLE_GROUPS.items():
         assert groups[name] == pytest.approx(value, rel=1e-12)
-    assert spin_table.mass_ratio == pytest.approx(
-        spin_table.slider_mass * 0.15**2 / 0.4, rel=1e-12
-    )
+    assert spin_table.mass_ratio == pytest.approx(spin_table.slider_mass * 0.15**2 / 0.4, rel=1e-12)
     assert spin_table.nutation_frequency == pytest.approx(6 * math.pi * 0.2, rel=1e-12)
     assert spin_table.omega_n == pytest.approx(1.1 * 6 * math.pi, rel=1e-12)
 
@@ -129,10 +127,13 @@ def test_dict_round_trip_uses_ros_names() -> None:
     assert "body.mass" not in data
     assert DamperParameters.from_dict(data) == params
     # ROS messages cannot carry None: 0 means "not set" for Iz and M.
-    assert DamperParameters.from_dict({**data, "inertia.transverse_z": 0.0}).inertia_transverse_z is None
-    with pytest.raises(ParameterError, match="unknown damper parameter 'slider.mas'"):
+    assert (
+        DamperParameters.from_dict({**data, "inertia.transverse_z": 0.0}).inertia_transverse_z
+        is None
+    )
+    with pytest.raises(ParameterError, match=r"unknown damper parameter 'slider.mas'"):
         DamperParameters.from_dict({**data, "slider.mas": 1.0})
     missing = dict(data)
     del missing["slider.stiffness"]
-    with pytest.raises(ParameterError, match="missing damper parameter.*slider.stiffness"):
+    with pytest.raises(ParameterError, match=r"missing damper parameter.*slider.stiffness"):
         DamperParameters.from_dict(missing)

@@ -42,7 +42,7 @@ def make_signal(
 ) -> Signal:
     """b exp((alpha + i omega) t) + complex white noise; SNR = A^2 / E|w|^2 per sample."""
     if t is None:
-        t = np.arange(int(round(duration * rate))) / rate
+        t = np.arange(round(duration * rate)) / rate
     noise_var = amplitude**2 / 10.0 ** (snr_db / 10.0)
     sg = math.sqrt(noise_var / 2.0)
     phase = rng.uniform(0.0, 2.0 * math.pi)

@@ -107,9 +107,7 @@ def test_irregular_times_and_gaps_are_fitted_on_the_exact_times() -> None:
     t = t[(t < 2.0) | (t > 3.5)]  # a 1.5 s gap
     s = make_signal(rng, snr_db=25.0, t=t)
     fit = fit_decay(s.t, s.q, s.r)
-    bound = math.sqrt(
-        crb_alpha_times(s.t, amplitude=AMPLITUDE, alpha=ALPHA, noise_var=s.noise_var)
-    )
+    bound = math.sqrt(crb_alpha_times(s.t, amplitude=AMPLITUDE, alpha=ALPHA, noise_var=s.noise_var))
     assert abs(fit.alpha - ALPHA) < 4.5 * bound
     assert fit.alpha_std == pytest.approx(bound, rel=0.2)
 

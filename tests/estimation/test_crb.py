@@ -66,9 +66,7 @@ def test_information_saturates_after_a_few_time_constants() -> None:
 
 def test_t_hat_bound_and_errors() -> None:
     c = 1e-4
-    assert crb_t_hat(alpha=-0.4, crb_alpha_value=c) == pytest.approx(
-        (math.log(10) / 0.16) ** 2 * c
-    )
+    assert crb_t_hat(alpha=-0.4, crb_alpha_value=c) == pytest.approx((math.log(10) / 0.16) ** 2 * c)
     with pytest.raises(ParameterError):
         crb_t_hat(alpha=0.1, crb_alpha_value=c)
     with pytest.raises(ParameterError):
@@ -88,9 +86,7 @@ def test_monte_carlo_of_an_efficient_estimator_lands_on_the_bound() -> None:
         alphas.append(fit.alpha)
         omegas.append(fit.nutation_frequency)
     noise_var = AMPLITUDE**2 / 10 ** (snr_db / 10)
-    bound = crb_alpha(
-        amplitude=AMPLITUDE, alpha=ALPHA, noise_var=noise_var, dt=0.01, samples=300
-    )
+    bound = crb_alpha(amplitude=AMPLITUDE, alpha=ALPHA, noise_var=noise_var, dt=0.01, samples=300)
     # The sample variance of 300 runs has a relative std of sqrt(2/300) ~ 8 %: +-25 % is 3 sigma.
     mse_alpha = float(np.mean((np.array(alphas) - ALPHA) ** 2))
     mse_omega = float(np.mean((np.array(omegas) - OMEGA) ** 2))

@@ -197,8 +197,9 @@ def test_no_nutation_growing_and_elliptic() -> None:
 def test_first_converged_and_threshold() -> None:
     rng = np.random.default_rng(29)
     s = make_signal(rng, snr_db=20.0, duration=5.0)
-    loose, tight = OnlineDecayEstimator(converge_rel_std=0.2), OnlineDecayEstimator(
-        converge_rel_std=0.02
+    loose, tight = (
+        OnlineDecayEstimator(converge_rel_std=0.2),
+        OnlineDecayEstimator(converge_rel_std=0.02),
     )
     _feed(loose, s)
     _feed(tight, s)

@@ -15,6 +15,15 @@ differs: (1 + mu) q' = -(sigma - Iz/Iy - mu) p r + 2 mu p y'/a (the slider adds 
 to the transverse inertia, and its Coriolis force a moment about y). Its roots are the
 eigenvalues of that 4x4 matrix, written analytically below (no finite differences).
 
+The nutation root is the root with positive imaginary part nearest i Omega in
+the complex plane (see :func:`nutation_roots` for why not "imaginary part nearest
+Omega" alone). To first order in mu the coupled model's nutation decay rate is the
+paper's times 1 + 2 (sigma - 1)/(1 + (sigma - 1)^2), whatever omega_n and lambda:
+the slider's Coriolis force 2 m p y', which the paper leaves out, adds a moment about
+y that is in phase with the nutation (checked in tests/core/test_core_analytic.py).
+For the spin-table case that factor is 1.38 at mu -> 0; at mu = 1.35e-2 the exact
+roots give 1.13.
+
 Everything that takes the paper's groups broadcasts over numpy arrays: the roots of
 many parameter points come from one stacked ``np.linalg.eigvals`` call, for the sweep
 and tuning tools. A free-floating mount enters through the reduced mass m_eff:

@@ -9,17 +9,23 @@ RK45, with its quartic dense output for event location) written on plain Python
 floats, with an adaptive step that persists across ``advance`` calls: the step is
 only clipped to land exactly on ``t_end`` and the derivative is re-evaluated only
 after a discontinuity (torque change, impulse, impact). Measured on the spin-table
-case (rtol 1e-9, atol 1e-12, 1 kHz output, one core of the development machine):
+case (rtol 1e-9, atol 1e-12), ``advance`` to every millisecond (1 kHz output, so
+each call is one 7-stage step of at most 1 ms), one core of the development
+machine, Python 3.11:
 
-* this integrator: about 25 000 ``advance`` calls per second for either model
-  (each call is one 7-stage step of at most 1 ms, ~40 us),
-* ``scipy.integrate.solve_ivp`` re-created per 1 ms call: about 1 500 per second,
-* a persistent ``scipy.integrate.RK45`` object stepped by hand (its t_bound must be
-  re-set for every call, and its numpy arithmetic on 9-element arrays dominates):
-  about 4 000 per second.
+* this integrator: about 34 000 calls/s for "paper" and 29 000 for "coupled" on
+  an idle core (15 000 / 13 000 with the machine's two cores loaded by other jobs);
+* a persistent ``scipy.integrate.RK45`` object stepped by hand, its ``t_bound``
+  moved for each call, same plain-float kernel wrapped in an array: about 27 000
+  calls/s idle (14 000 loaded), and it has no event location;
+* ``scipy.integrate.solve_ivp`` created for every 1 ms call: about 11 000 calls/s
+  idle (6 000 loaded).
 
-so the plain-float integrator was kept; see ``tests/core/test_core_integrator.py``
-for the benchmark that reports the current figure.
+so the plain-float integrator was kept: it is the fastest of the three and finds
+end-stop crossings on its own dense output. ``tests/core/test_core_integrator.py``
+prints the current figure. (For long offline runs at very tight tolerances an
+8th-order method takes fewer steps: 800 s of the coupled model at rtol 1e-10 took
+14 s here against 5 s with scipy's DOP853.)
 
 End stops (|y| = L): crossings are located on the dense output (Brent), the slider's
 rail velocity is reversed with the coefficient of restitution through the model's

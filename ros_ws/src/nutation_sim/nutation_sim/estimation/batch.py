@@ -157,7 +157,8 @@ def solution_from(
     dof = max(2 * tau.size - theta.size, 1)
     total = float(np.sum(z.real**2 + (z.imag / k) ** 2))
     if noise_var is None:
-        noise_var = max(rss / dof, 1e-300 * max(total, 1e-300))
+        # Floored so that noise-free (or all-zero) data still give finite ratios.
+        noise_var = max(rss / dof, 1e-24 * total / tau.size, 1e-300)
     # (J^T J)^-1 via the SVD of J, robust to a poorly determined slider mode.
     _, sv, vt = np.linalg.svd(jac, full_matrices=False)
     tiny = sv[0] * 1e-14 if sv.size else 0.0
@@ -227,7 +228,10 @@ def fit_decay(
             f"{tt.size} samples left to fit; at least {needed} are needed for {modes} mode(s)"
         )
     z, k = lateral_signal(qq, rr, inertia)
-    sol = solve(tt, z, k, modes=modes, noise_var=None if noise_std is None else noise_std**2)
+    try:
+        sol = solve(tt, z, k, modes=modes, noise_var=None if noise_std is None else noise_std**2)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise EstimationError(f"the fit failed: {exc}") from None
     theta, cov, noise_var, tau = sol.theta, sol.cov, sol.noise_var, sol.tau
     i = _select_nutation(theta, nutation_frequency)
     p = theta.reshape(-1, 4)[i]

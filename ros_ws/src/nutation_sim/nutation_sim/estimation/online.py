@@ -48,6 +48,9 @@ from nutation_sim.estimation.lateral import axis_ratio
 from nutation_sim.estimation.result import DecayFit, FitStatus, build_fit, empty_fit
 
 METHOD = "ekf"
+# Floor of the filter's noise variance [rad^2/s^2] (1e-10 rad/s, far below any gyro),
+# so that noise-free or all-zero data cannot make the innovation covariance singular.
+MIN_NOISE_VAR = 1e-20
 LOCK_RADIANS = 0.3  # start the filter once sigma_alpha T and sigma_Omega T are below this
 _EYE4 = np.eye(4)
 
@@ -57,8 +60,9 @@ class OnlineDecayEstimator:
 
     Args:
         nutation_frequency: prior Omega [rad/s] (p (Ix - Iy)/Iy); None: from the data.
-        nutation_frequency_std: prior standard deviation of Omega [rad/s]; default
-            10 % of |Omega| (the slider shifts the nutation frequency a little).
+        nutation_frequency_std: spread of that prior [rad/s], default 10 % of |Omega|
+            (the slider shifts the nutation frequency); a start-up fit from the data
+            alone that lands more than 5 spreads away is discarded.
         inertia: (Ix, Iy, Iz) [kg m^2] to weight elliptic motion circular.
         noise_std: per-axis rate noise [rad/s]; None: estimated from the innovations.
         converge_rel_std: converged once alpha_std / |alpha| is below this [1].
@@ -174,7 +178,7 @@ class OnlineDecayEstimator:
         if self._t_first is None:
             self._t_first = t
         if t < self._t_first + self._skip_transient:
-            return True
+            return False
         if not self._ready:
             self._buffer.append((t, q, r))
             if len(self._buffer) >= self._next_try:
@@ -190,7 +194,7 @@ class OnlineDecayEstimator:
         noise_var = None if self._noise_std is None else self._noise_std**2
         try:
             sol = solve(t, z, self._k, modes=1, noise_var=noise_var)
-        except EstimationError:
+        except (EstimationError, ValueError, np.linalg.LinAlgError):
             sol = None
         if self._prior_omega is not None:
             sol = self._best_with_prior(t, z, sol, noise_var)
@@ -219,14 +223,17 @@ class OnlineDecayEstimator:
         # Start at the last buffered sample with the fit's state and covariance.
         tau_end = float(sol.tau[-1])
         self._x = np.array(sol.theta, dtype=float)
-        self._P = np.array(sol.cov, dtype=float)
-        self._noise_var0 = sol.noise_var
-        self._R = sol.noise_var * np.diag([1.0, self._k**2])
+        self._P = np.array(sol.cov, dtype=float) * (
+            max(sol.noise_var, MIN_NOISE_VAR) / sol.noise_var
+        )
+        noise_var = max(sol.noise_var, MIN_NOISE_VAR)
+        self._noise_var0 = noise_var
+        self._R = noise_var * np.diag([1.0, self._k**2])
         self._t_state = float(t[0])
         self._predict(float(t[0]) + tau_end)
         self._n = int(t.size)
-        self._sum_q = sol.rss / sol.noise_var
-        self._sum_e = sol.total / sol.noise_var
+        self._sum_q = sol.rss / noise_var
+        self._sum_e = sol.total / noise_var
         self._ready = True
         self._buffer = []
 
@@ -239,9 +246,12 @@ class OnlineDecayEstimator:
         b0 = complex(np.mean(z * np.exp(-1j * omega0 * tau)))
         try:
             theta, jac = refine(np.array([b0.real, b0.imag, 0.0, omega0]), tau, z, self._k)
-        except EstimationError:
+        except (EstimationError, ValueError, np.linalg.LinAlgError):
             return sol
         other = solution_from(theta, jac, tau, z, self._k, noise_var)
+        spread = self._prior_omega_std or 0.1 * abs(omega0)
+        if sol is not None and abs(float(sol.theta[3]) - omega0) > 5.0 * spread:
+            sol = None  # the data-only fit locked onto something else (noise, slider)
         if sol is None or other.rss < sol.rss:
             return other
         return sol
@@ -298,6 +308,9 @@ class OnlineDecayEstimator:
         nu = np.array([yr - x[0], yi - x[1]])
         S = P[:2, :2] + R
         det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        if not (det > 0.0 and math.isfinite(det)):
+            self.rejected += 1  # numerically degenerate: skip rather than corrupt the state
+            return
         Sinv = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
         K = P[:, :2] @ Sinv
         x = x + K @ nu
