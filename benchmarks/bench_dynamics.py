@@ -26,7 +26,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from nutation_sim.core import InitialState, Simulator
+from nutation_sim.core import Simulator
 from nutation_sim.nodes.dynamics import DynamicsNode
 from nutation_sim.paramfile import load_parameters
 
@@ -131,9 +131,11 @@ def main() -> int:
         }
         print(f"{model:8s} {core:10.1f} {node:10.1f} {node / core:10.3f}")
 
-    rates = [100.0, 500.0, 1000.0, 2000.0] if args.quick else [
-        100.0, 250.0, 500.0, 1000.0, 2000.0, 4000.0, 8000.0
-    ]
+    rates = (
+        [100.0, 500.0, 1000.0, 2000.0]
+        if args.quick
+        else [100.0, 250.0, 500.0, 1000.0, 2000.0, 4000.0, 8000.0]
+    )
     print(f"\n{'rate Hz':>8s} {'received':>9s} {'expected':>9s} {'backlog':>8s} sustained")
     best = 0.0
     table = []
@@ -141,9 +143,7 @@ def main() -> int:
         rtf, received, span, backlog = node_run("paper", rate, 1.0, wall)
         expected = span * rate + 1
         ok = received >= 0.99 * wall * rate * 0.9 and backlog <= 5 and rtf > 0.98
-        table.append(
-            {"rate": rate, "received": received, "rtf": rtf, "backlog": backlog, "ok": ok}
-        )
+        table.append({"rate": rate, "received": received, "rtf": rtf, "backlog": backlog, "ok": ok})
         print(f"{rate:8.0f} {received:9d} {expected:9.0f} {backlog:8d} {ok}")
         if ok:
             best = rate

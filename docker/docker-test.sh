@@ -20,8 +20,8 @@
 #   NUTATION_KEEP_DOCKERD  1: leave a dockerd that this script started running
 #   DOCKER_TEST_TARGET     make target run in the container (default test: lint,
 #                          mypy and pytest; pytest alone: DOCKER_TEST_TARGET=pytest)
-#   DOCKER_TEST_ARGS       extra arguments for it, e.g. 'PYTEST_ARGS=-m ros' to run
-#                          only the ROS node tests
+#   DOCKER_PYTEST_ARGS     PYTEST_ARGS for it, e.g. '-m ros' to run only the ROS
+#                          node tests
 #   Cross-container check (stage cross): one container publishes, another waits
 #   for messages; both with --network host --ipc host and one ROS_DOMAIN_ID.
 #   XC_PUB      publisher command in the first container
@@ -148,11 +148,10 @@ fi
 if has_stage test; then
   t=$(date +%s)
   TARGET=${DOCKER_TEST_TARGET:-test}
-  log "test: make $TARGET in $IMAGE (--network none) ${DOCKER_TEST_ARGS:-}"
-  # shellcheck disable=SC2086
+  log "test: make $TARGET in $IMAGE (--network none) PYTEST_ARGS='${DOCKER_PYTEST_ARGS:-}'"
   docker run --rm --name "nutation-test-$RUN_ID" --network none \
-    -e CI="${CI:-}" -e PYTEST_ADDOPTS="${PYTEST_ADDOPTS:-}" \
-    "$IMAGE" make -o setup "$TARGET" ROS="$ROS" ${DOCKER_TEST_ARGS:-}
+    -e CI="${CI:-}" -e PYTEST_ADDOPTS="${PYTEST_ADDOPTS:-}" -e PYTEST_ARGS="${DOCKER_PYTEST_ARGS:-}" \
+    "$IMAGE" make -o setup "$TARGET" ROS="$ROS"
   stage_done test "$t"
 fi
 

@@ -9,7 +9,7 @@ import pytest
 pytest.importorskip("rclpy", reason="rclpy is not importable (run through `make test`)")
 pytest.importorskip("nutation_msgs", reason="nutation_msgs is not built (run `make setup`)")
 
-from ros_harness import RosHarness  # noqa: E402
+from ros_harness import RosHarness
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -11,14 +11,13 @@ from nutation_msgs.msg import DamperState, DecayPrediction
 from nutation_msgs.srv import ApplyImpulse, PredictDecay
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from ros_harness import Collector, RosHarness
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from nutation_sim.nodes.dynamics import DynamicsNode
 from nutation_sim.nodes._common import time_msg, time_seconds
-
-from ros_harness import Collector, RosHarness
+from nutation_sim.nodes.dynamics import DynamicsNode
 
 LATCHED = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL

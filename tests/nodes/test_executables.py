@@ -10,12 +10,11 @@ import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import Any, ClassVar
 
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from nutation_msgs.msg import DamperState
-
 from ros_harness import Collector, RosHarness
 
 EXECUTABLES = ("dynamics", "estimator", "recorder", "player", "nutation-sim")
@@ -51,7 +50,7 @@ def test_share_has_launch_and_config() -> None:
 class _Recorder:
     """Stands in for launch/launch_ros classes: records what a launch file builds."""
 
-    created: list[tuple[str, tuple[Any, ...], dict[str, Any]]] = []
+    created: ClassVar[list[tuple[str, tuple[Any, ...], dict[str, Any]]]] = []
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         _Recorder.created.append((type(self).__name__, args, kwargs))

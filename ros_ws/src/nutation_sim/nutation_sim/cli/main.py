@@ -47,9 +47,31 @@ def build_parser() -> argparse.ArgumentParser:
         except ModuleNotFoundError as exc:
             if exc.name == f"nutation_sim.cli.{name}":
                 continue
-            raise
+            # A dependency of this one subcommand is missing: keep the others
+            # working and say what is missing when this one is asked for.
+            _register_unavailable(subparsers, name, exc)
+            continue
         module.register(subparsers)
     return parser
+
+
+def _register_unavailable(
+    subparsers: argparse._SubParsersAction[argparse.ArgumentParser],
+    name: str,
+    exc: ModuleNotFoundError,
+) -> None:
+    sub = subparsers.add_parser(
+        name, help=f"(unavailable: missing Python module {exc.name!r})", add_help=False
+    )
+    sub.add_argument("rest", nargs=argparse.REMAINDER)
+
+    def unavailable(args: argparse.Namespace) -> int:
+        raise NutationSimError(
+            f"this command needs the Python module {exc.name!r}, which is not installed "
+            "(run `make setup`)"
+        )
+
+    sub.set_defaults(func=unavailable)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -70,7 +70,7 @@ def string_descriptor(
     )
 
 
-def reject_non_finite(params: Sequence[Parameter]) -> SetParametersResult | None:
+def reject_non_finite(params: Sequence[Parameter[Any]]) -> SetParametersResult | None:
     """Reject NaN and inf for every double parameter (ranges catch them too; this
     also covers parameters declared without a range)."""
     for param in params:
@@ -180,7 +180,7 @@ def parameters_from_msg(msg: Any) -> Any:
         from nutation_sim.errors import ParameterError
 
         raise ParameterError(f"mount must be 0 (pivot) or 1 (free), got {msg.mount}")
-    mount = MOUNT_NAMES[msg.mount]
+    mount: Any = MOUNT_NAMES[msg.mount]
     iz = float(msg.inertia_transverse_z)
     return DamperParameters(
         inertia_spin=float(msg.inertia_spin),

@@ -38,7 +38,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import Vector3, WrenchStamped
 from nutation_msgs.msg import DamperState, DecayPrediction
 from nutation_msgs.srv import ApplyImpulse, PredictDecay
@@ -96,7 +95,8 @@ class _Param:
 
 # Physical parameters: (ROS name, default, description with unit, low, high).
 # Defaults are the paper's spin-table test, equal to config/spin_table.yaml (which
-# states the assumptions; a test keeps the two equal). They change the running system immediately when set.
+# states the assumptions; a test keeps the two equal). Setting one changes the
+# running system at once: the integration carries on from the current state.
 _PHYSICS: tuple[tuple[str, float, str, float, float], ...] = (
     ("inertia.spin", 0.48, "Ix, moment of inertia about the spin axis x [kg m^2]", 1e-9, 1e9),
     ("inertia.transverse", 0.4, "Iy, moment of inertia about body y [kg m^2]", 1e-9, 1e9),
@@ -278,7 +278,7 @@ class DynamicsNode(Node):
             mapping.pop("body.mass", None)
         return parameters_from_mapping(mapping)
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+    def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:
         bad = reject_non_finite(params)
         if bad is not None:
             return bad
@@ -537,7 +537,9 @@ class DynamicsNode(Node):
         r0 = float(request.initial_r)
         try:
             if model is None:
-                raise NutationSimError(f"model must be 0 (paper) or 1 (coupled), got {request.model}")
+                raise NutationSimError(
+                    f"model must be 0 (paper) or 1 (coupled), got {request.model}"
+                )
             if not math.isfinite(r0):
                 raise NutationSimError(f"initial_r must be finite, got {r0}")
             params = parameters_from_msg(request.parameters)
