@@ -1,6 +1,6 @@
 """Launch the dynamics node alone.
 
-    ros2 launch nutation_sim dynamics.launch.py params:=/path/to/case.yaml namespace:=sc1
+ros2 launch nutation_sim dynamics.launch.py params:=/path/to/case.yaml namespace:=sc1
 """
 
 from launch import LaunchDescription
