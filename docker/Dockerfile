@@ -6,8 +6,9 @@
 #   docker run --rm nutation-sim make test
 #
 # Build arguments:
-#   BASE_IMAGE  any Debian/Ubuntu image with apt (default debian:bookworm-slim;
-#               python:3.11-slim-bookworm works too). docker/build-base-image.sh
+#   BASE_IMAGE  a Debian-based image with apt (default debian:bookworm-slim;
+#               python:3.11-slim-bookworm should work too, untested here for
+#               want of a registry). docker/build-base-image.sh
 #               makes one from Debian's packages where no registry is reachable.
 #   ROS         kilted (default) or jazzy: which requirements/ros-*.txt to install.
 #   CA_BUNDLE   file name of a PEM bundle placed in docker/ca/ (for a proxy that

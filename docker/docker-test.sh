@@ -22,17 +22,21 @@
 #                          mypy and pytest; pytest alone: DOCKER_TEST_TARGET=pytest)
 #   DOCKER_PYTEST_ARGS     PYTEST_ARGS for it, e.g. '-m ros' to run only the ROS
 #                          node tests
-#   Cross-container check (stage cross): one container publishes, another waits
-#   for messages; both with --network host --ipc host and one ROS_DOMAIN_ID.
-#   XC_PUB      publisher command in the first container
-#               (default: python docker/ros_probe.py talk; e.g. XC_PUB=dynamics)
-#   XC_TOPIC    topic to wait for (default /ros_probe; /damper_state for dynamics)
-#   XC_TYPE     its type (default std_msgs/msg/String; nutation_msgs/msg/DamperState)
-#   XC_COUNT, XC_TIMEOUT   messages to wait for (5) and seconds to wait (30)
-#   XC_DOMAIN   ROS_DOMAIN_ID (default: a random one in 60..99)
-#   XC=dynamics is a shorthand for the real node: XC_PUB=dynamics,
-#   XC_TOPIC=/damper_state, XC_TYPE=nutation_msgs/msg/DamperState.
+#   Cross-container checks (stage cross): publishers each in a container, and in
+#   another one docker/ros_probe.py waiting for messages; all with --network host
+#   --ipc host and one ROS_DOMAIN_ID.
+#   XC          the checks to run (default "probe dynamics estimator"):
+#                 probe      rclpy talker -> std_msgs/msg/String on /ros_probe
+#                 dynamics   dynamics -> nutation_msgs/msg/DamperState on /damper_state
+#                 estimator  dynamics, estimator (two containers) ->
+#                            nutation_msgs/msg/DecayEstimate on /decay_estimate
+#   XC_PUB      instead of XC: publisher commands, ';' between containers
+#               (e.g. 'dynamics;estimator'), with XC_TOPIC and XC_TYPE (pkg/msg/Name)
+#   XC_COUNT, XC_TIMEOUT   messages to wait for and seconds to wait (5 and 30;
+#               1 and 90 for estimator)
+#   XC_DOMAIN   ROS_DOMAIN_ID (default: a random one in 60..99 per check)
 set -euo pipefail
+{ # (the whole script is read before it runs: editing it mid-run is then harmless)
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$ROOT"
@@ -149,42 +153,74 @@ if has_stage test; then
   t=$(date +%s)
   TARGET=${DOCKER_TEST_TARGET:-test}
   log "test: make $TARGET in $IMAGE (--network none) PYTEST_ARGS='${DOCKER_PYTEST_ARGS:-}'"
-  docker run --rm --name "nutation-test-$RUN_ID" --network none \
+  # The rosbag2 fixtures live in shared/ beside the repository (tests/conftest.py
+  # looks in ../shared/fixtures): mount them read-only where that finds them.
+  SHARED=()
+  if [ -d "$ROOT/../shared/fixtures" ]; then
+    SHARED=(-v "$(cd "$ROOT/../shared/fixtures" && pwd):/opt/shared/fixtures:ro")
+  fi
+  docker run --rm --name "nutation-test-$RUN_ID" --network none "${SHARED[@]}" \
     -e CI="${CI:-}" -e PYTEST_ADDOPTS="${PYTEST_ADDOPTS:-}" -e PYTEST_ARGS="${DOCKER_PYTEST_ARGS:-}" \
     "$IMAGE" make -o setup "$TARGET" ROS="$ROS"
   stage_done test "$t"
 fi
 
 # --- nodes in separate containers see each other ------------------------------
+# One check: start each publisher command in a container of its own, then wait in
+# yet another for messages of a type on a topic. All with --network host --ipc
+# host and one ROS_DOMAIN_ID, as in compose.yaml (Fast DDS sees one host there
+# and uses shared memory, which needs a shared /dev/shm: without --ipc host the
+# containers discover each other but receive nothing).
+xc_check() { # NAME "CMD1;CMD2;..." TOPIC TYPE COUNT TIMEOUT
+  local name=$1 pubs=$2 topic=$3 type=$4 count=$5 timeout=$6 domain cmd i=0 rc=0 c
+  local -a started=()
+  domain=${XC_DOMAIN:-$((60 + RANDOM % 40))}
+  local -a net=(--network host --ipc host -e "ROS_DOMAIN_ID=$domain"
+                -e ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
+  IFS=';' read -r -a cmds <<<"$pubs"
+  for cmd in "${cmds[@]}"; do
+    c="nutation-xc-$name-$i-$RUN_ID"; i=$((i + 1))
+    log "cross[$name]: container $c: $cmd (ROS_DOMAIN_ID=$domain)"
+    CONTAINERS+=("$c"); started+=("$c")
+    # shellcheck disable=SC2086
+    docker run -d --name "$c" "${net[@]}" "$IMAGE" $cmd >/dev/null
+  done
+  log "cross[$name]: another container waits for $count $type on $topic (${timeout} s)"
+  docker run --rm --name "nutation-xc-$name-sub-$RUN_ID" "${net[@]}" "$IMAGE" \
+    python docker/ros_probe.py listen --topic "$topic" --type "$type" \
+    --count "$count" --timeout "$timeout" || rc=$?
+  for c in "${started[@]}"; do
+    if [ "$(docker inspect -f '{{.State.Running}}' "$c" 2>/dev/null)" != true ]; then
+      log "cross[$name]: container $c stopped early; its output:" >&2
+      rc=1
+    fi
+    [ "$rc" = 0 ] || docker logs "$c" 2>&1 | tail -n 30 >&2 || true
+    docker rm -f "$c" >/dev/null 2>&1 || true
+  done
+  [ "$rc" = 0 ] || { log "cross[$name]: failed" >&2; return 1; }
+}
+
 if has_stage cross; then
   t=$(date +%s)
-  if [ "${XC:-}" = dynamics ]; then
-    : "${XC_PUB:=dynamics}" "${XC_TOPIC:=/damper_state}" "${XC_TYPE:=nutation_msgs/msg/DamperState}"
+  if [ -n "${XC_PUB:-}" ]; then
+    xc_check custom "$XC_PUB" "${XC_TOPIC:?XC_TOPIC is needed with XC_PUB}" \
+      "${XC_TYPE:?XC_TYPE is needed with XC_PUB}" "${XC_COUNT:-5}" "${XC_TIMEOUT:-30}"
+  else
+    for check in ${XC:-probe dynamics estimator}; do
+      case "$check" in
+        probe) xc_check probe "python docker/ros_probe.py talk" /ros_probe std_msgs/msg/String \
+                 "${XC_COUNT:-5}" "${XC_TIMEOUT:-30}" ;;
+        dynamics) xc_check dynamics dynamics /damper_state nutation_msgs/msg/DamperState \
+                 "${XC_COUNT:-5}" "${XC_TIMEOUT:-30}" ;;
+        estimator) xc_check estimator "dynamics;estimator" /decay_estimate \
+                 nutation_msgs/msg/DecayEstimate "${XC_COUNT:-1}" "${XC_TIMEOUT:-90}" ;;
+        *) log "unknown cross-container check '$check' (probe, dynamics, estimator)" >&2; exit 2 ;;
+      esac
+    done
   fi
-  XC_PUB=${XC_PUB:-python docker/ros_probe.py talk}
-  XC_TOPIC=${XC_TOPIC:-/ros_probe}
-  XC_TYPE=${XC_TYPE:-std_msgs/msg/String}
-  XC_DOMAIN=${XC_DOMAIN:-$((60 + RANDOM % 40))}
-  # Both containers on the host's network and IPC namespace, as in compose.yaml:
-  # Fast DDS sees one host and would use shared memory, which needs a shared /dev/shm.
-  NET=(--network host --ipc host -e "ROS_DOMAIN_ID=$XC_DOMAIN" -e ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
-  PUB="nutation-xc-pub-$RUN_ID"
-  log "cross: [$PUB] $XC_PUB  ->  [listener] $XC_TYPE on $XC_TOPIC (ROS_DOMAIN_ID=$XC_DOMAIN)"
-  CONTAINERS+=("$PUB")
-  # shellcheck disable=SC2086
-  docker run -d --rm --name "$PUB" "${NET[@]}" "$IMAGE" $XC_PUB >/dev/null
-  rc=0
-  docker run --rm --name "nutation-xc-sub-$RUN_ID" "${NET[@]}" "$IMAGE" \
-    python docker/ros_probe.py listen --topic "$XC_TOPIC" --type "$XC_TYPE" \
-    --count "${XC_COUNT:-5}" --timeout "${XC_TIMEOUT:-30}" || rc=$?
-  if [ "$(docker inspect -f '{{.State.Running}}' "$PUB" 2>/dev/null)" != true ]; then
-    log "the publisher container is no longer running; its output:" >&2
-    docker logs "$PUB" 2>&1 | tail -n 30 >&2 || true
-    rc=1
-  fi
-  docker rm -f "$PUB" >/dev/null 2>&1 || true
-  [ "$rc" = 0 ] || { log "cross-container check failed" >&2; exit 1; }
   stage_done cross "$t"
 fi
 
 log "passed (${TIMES[*]}; total $(($(date +%s) - T0))s)"
+exit 0
+}
