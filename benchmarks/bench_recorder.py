@@ -1,0 +1,302 @@
+"""Recorder node throughput: the highest message rate it keeps with zero loss, against a
+bare rclpy raw subscriber measured in the same run, and bytes per message on disk.
+
+For each rate, a publisher process sends a fixed number of pre-serialised, changing
+nutation_msgs/DamperState messages (reliable, keep-last 100: the dynamics node's QoS),
+paced against an absolute schedule, once it sees its subscriber. The subscriber is
+another process, in turn
+
+* ``bare``: an rclpy node with a raw subscription that only counts (the ceiling of
+  any Python subscriber on this machine),
+* ``recorder``: the ``recorder`` node (:class:`nutation_sim.nodes.recorder.RecorderNode`,
+  spun like the executable) writing a bag with the default chunking and zstd.
+
+A rate is kept when every message published arrives (bare) or is in the bag after
+close (recorder). The subscriber's queue depth is the recorder's default (1000).
+
+    python benchmarks/bench_recorder.py [--quick] [--out DIR]   # writes DIR/recorder.json
+
+Needs the sourced workspace (``source scripts/env.sh``): rclpy and nutation_msgs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parent.parent
+TOPIC = "/bench/damper_state"
+PUBLISHER_DEPTH = 100
+QUEUE_DEPTH = 1000
+IDLE_END = 1.0  # a subscriber stops this long after the last message [s]
+
+
+# --- the roles, each run as its own process ------------------------------------------
+
+
+def _payloads(n: int) -> list[bytes]:
+    import math
+
+    from nutation_msgs.msg import DamperState
+    from rclpy.serialization import serialize_message
+
+    out = []
+    msg = DamperState()
+    msg.header.frame_id = "body"
+    msg.model = 1
+    msg.p = 3.0
+    msg.orientation.w = 1.0
+    msg.spin_axis.x = 1.0
+    msg.angular_momentum = 4.2
+    for i in range(n):
+        q, r = 0.01 * math.cos(0.1 * i), 0.01 * math.sin(0.1 * i)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = i // 100, (i % 100) * 10_000_000
+        msg.q, msg.r = q, r
+        msg.y, msg.y_dot = 1e-3 * math.sin(0.3 * i), 1e-3 * math.cos(0.3 * i)
+        msg.nutation_angle = abs(q) + abs(r)
+        msg.energy = 12.5 - 1e-6 * i
+        msg.angular_momentum_body.x, msg.angular_momentum_body.y = 4.2, q
+        msg.angular_momentum_body.z = r
+        out.append(serialize_message(msg))
+    return out
+
+
+def role_publisher(rate: float, count: int) -> dict[str, Any]:
+    import rclpy
+    from nutation_msgs.msg import DamperState
+    from rclpy.qos import QoSProfile
+
+    payloads = _payloads(count)
+    rclpy.init()
+    node = rclpy.create_node("bench_publisher")
+    pub = node.create_publisher(DamperState, TOPIC, QoSProfile(depth=PUBLISHER_DEPTH))
+    deadline = time.monotonic() + 30.0
+    while pub.get_subscription_count() < 1:
+        if time.monotonic() > deadline:
+            raise SystemExit("no subscriber within 30 s")
+        rclpy.spin_once(node, timeout_sec=0.01)
+    time.sleep(0.3)  # let the subscriber's side of the match settle too
+    start = time.monotonic()
+    for i, data in enumerate(payloads):
+        due = start + i / rate
+        delay = due - time.monotonic()
+        if delay > 0.0005:
+            time.sleep(delay)
+        pub.publish(data)
+    elapsed = time.monotonic() - start
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return {"published": count, "seconds": elapsed, "achieved_rate": count / elapsed}
+
+
+def role_subscriber(kind: str, count: int, bag: str) -> dict[str, Any]:
+    import rclpy
+    from nutation_msgs.msg import DamperState
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile
+
+    from nutation_sim.nodes.recorder import RecorderNode
+
+    rclpy.init()
+    executor = SingleThreadedExecutor()
+    received = [0]
+    recorder: RecorderNode | None = None
+    node: Node
+    if kind == "bare":
+        node = Node("bench_bare")
+
+        def on_message(data: bytes) -> None:
+            received[0] += 1
+
+        node.create_subscription(
+            DamperState, TOPIC, on_message, QoSProfile(depth=QUEUE_DEPTH), raw=True
+        )
+    else:
+        node = recorder = RecorderNode(
+            parameter_overrides=[
+                Parameter("output", value=bag),
+                Parameter("topics", value=[TOPIC]),
+                Parameter("queue_depth", value=QUEUE_DEPTH),
+            ]
+        )
+
+    def count_of() -> int:
+        return recorder.received_count if recorder is not None else received[0]
+
+    executor.add_node(node)
+    print("ready", flush=True)
+    deadline = time.monotonic() + 60.0  # for the first message
+    seen = 0
+    while True:
+        executor.spin_once(timeout_sec=0.05)
+        n = count_of()
+        if n >= count:
+            break
+        if n != seen:
+            seen, deadline = n, time.monotonic() + IDLE_END
+        elif time.monotonic() > deadline:
+            break
+    result: dict[str, Any] = {"received": count_of()}
+    if recorder is not None:
+        recorder.close()
+        stats = recorder.stats.get(TOPIC)
+        result.update(
+            written=recorder.written_count,
+            recorder_counted_gaps=stats.gaps if stats else 0,
+            recorder_counted_lost=stats.lost if stats else 0,
+            bag_bytes=sum(f.stat().st_size for f in Path(bag).iterdir() if f.is_file()),
+            mcap_bytes=sum(f.stat().st_size for f in Path(bag).glob("*.mcap")),
+        )
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return result
+
+
+# --- the driver ----------------------------------------------------------------------
+
+
+def _spawn(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, __file__, "--role", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _result(proc: subprocess.Popen[str], timeout: float) -> dict[str, Any]:
+    out, err = proc.communicate(timeout=timeout)
+    lines = [line for line in out.splitlines() if line.startswith("{")]
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"benchmark role failed ({proc.returncode}): {err.strip()[-2000:]}")
+    result: dict[str, Any] = json.loads(lines[-1])
+    return result
+
+
+def trial(kind: str, rate: float, seconds: float, tmp: Path) -> dict[str, Any]:
+    count = max(100, int(rate * seconds))
+    bag = tmp / f"{kind}_{int(rate)}"
+    sub = _spawn("sub", kind, str(count), str(bag))
+    assert sub.stdout is not None
+    sub.stdout.readline()  # "ready"
+    pub = _spawn("pub", str(rate), str(count))
+    published = _result(pub, timeout=seconds * 10 + 60)
+    received = _result(sub, timeout=60)
+    kept = received.get("written", received["received"])
+    out = {
+        "kind": kind,
+        "rate": rate,
+        "published": published["published"],
+        "achieved_rate": published["achieved_rate"],
+        **received,
+        "kept": kept,
+        "lost": published["published"] - kept,
+    }
+    if kind == "recorder" and kept:
+        out["disk_bytes_per_message"] = received["bag_bytes"] / kept
+    shutil.rmtree(bag, ignore_errors=True)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer rates, 1.5 s each")
+    parser.add_argument("--seconds", type=float, default=4.0, help="publishing time per rate")
+    parser.add_argument("--out", type=Path, default=REPO / "out" / "benchmarks", help="DIR")
+    parser.add_argument("--role", nargs="+", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.role:
+        role, *rest = args.role
+        if role == "pub":
+            res = role_publisher(float(rest[0]), int(rest[1]))
+        else:
+            res = role_subscriber(rest[0], int(rest[1]), rest[2])
+        print(json.dumps(res), flush=True)
+        return 0
+
+    os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if args.quick:
+        rates, seconds = [1000.0, 4000.0, 10000.0, 20000.0], 1.5
+    else:
+        rates = [500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0, 30000.0]
+        seconds = args.seconds
+    trials: list[dict[str, Any]] = []
+    tmp = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
+    try:
+        for rate in rates:
+            for kind in ("bare", "recorder"):
+                trials.append(trial(kind, rate, seconds, tmp))
+                t = trials[-1]
+                print(
+                    f"  {kind:<9}{rate:>8.0f}/s  published {t['published']:>7}  "
+                    f"kept {t['kept']:>7}  lost {t['lost']:>6}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    def best(kind: str) -> float:
+        ok = [t["rate"] for t in trials if t["kind"] == kind and t["lost"] == 0]
+        return max(ok) if ok else 0.0
+
+    disk = [t["disk_bytes_per_message"] for t in trials if "disk_bytes_per_message" in t]
+    summary = {
+        "bare_zero_loss_rate": best("bare"),
+        "recorder_zero_loss_rate": best("recorder"),
+        "ratio_recorder_over_bare": best("recorder") / best("bare") if best("bare") else None,
+        "disk_bytes_per_message": disk[-1] if disk else None,
+        "cdr_bytes_per_message": len(_cdr_sample()),
+    }
+    doc = {
+        "benchmark": "recorder",
+        "message": "nutation_msgs/msg/DamperState",
+        "seconds_per_rate": seconds,
+        "publisher_qos": f"reliable, keep_last {PUBLISHER_DEPTH}",
+        "subscriber_queue_depth": QUEUE_DEPTH,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "rmw": os.environ.get("RMW_IMPLEMENTATION", ""),
+        "summary": summary,
+        "trials": trials,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "recorder.json"
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    print(f"{'rate/s':>8}{'achieved':>10}{'bare lost':>11}{'recorder lost':>15}{'disk B/msg':>12}")
+    for rate in rates:
+        b = next(t for t in trials if t["rate"] == rate and t["kind"] == "bare")
+        r = next(t for t in trials if t["rate"] == rate and t["kind"] == "recorder")
+        per = r.get("disk_bytes_per_message")
+        print(
+            f"{rate:>8.0f}{r['achieved_rate']:>10.0f}{b['lost']:>11}{r['lost']:>15}"
+            f"{per if per is None else f'{per:.1f}':>12}"
+        )
+    print(
+        f"zero loss up to: bare {summary['bare_zero_loss_rate']:.0f}/s, recorder "
+        f"{summary['recorder_zero_loss_rate']:.0f}/s; CDR {summary['cdr_bytes_per_message']} B, "
+        f"on disk {summary['disk_bytes_per_message'] or 0:.1f} B per message (wrote {path})"
+    )
+    return 0
+
+
+def _cdr_sample() -> bytes:
+    return _payloads(1)[0]
+
+
+if __name__ == "__main__":
+    sys.exit(main())
