@@ -19,8 +19,9 @@ FIXTURES = REPO_ROOT.parent / "shared" / "fixtures" / "rosbag2"
 if "NUTATION_TEST_DOMAIN_ID" in os.environ:
     os.environ["ROS_DOMAIN_ID"] = os.environ["NUTATION_TEST_DOMAIN_ID"]
 else:
-    # Domain ids 1..100 keep the DDS ports inside the default range.
-    os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+    # Domain ids 1..50 (the demo uses 51..100) keep the DDS ports inside the
+    # range Linux leaves free of ephemeral ports.
+    os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 50)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 

@@ -6,12 +6,13 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ALPHA, AMPLITUDE, OMEGA, make_signal
+from estimation_signals import ALPHA, AMPLITUDE, OMEGA, make_signal
 
 from nutation_sim.errors import EstimationError, ParameterError
 from nutation_sim.estimation import (
     FitStatus,
     crb_alpha,
+    crb_alpha_elliptic,
     crb_alpha_times,
     fit_decay,
     matrix_pencil,
@@ -39,11 +40,21 @@ def test_known_alpha_within_its_reported_std(snr_db: float, duration: float) -> 
     rng = np.random.default_rng(int(snr_db * 100 + duration * 10))
     s = make_signal(rng, snr_db=snr_db, duration=duration)
     fit = fit_decay(s.t, s.q, s.r)
+    # The fit models the ellipse (two more parameters): its bound, which for records
+    # shorter than a nutation period (2.7 s here) is well above the circular one.
     bound = math.sqrt(
+        crb_alpha_elliptic(
+            s.t, amplitude=AMPLITUDE, alpha=ALPHA, omega=OMEGA, noise_var=s.noise_var
+        )
+    )
+    circular = math.sqrt(
         crb_alpha(
             amplitude=AMPLITUDE, alpha=ALPHA, noise_var=s.noise_var, dt=0.01, samples=s.t.size
         )
     )
+    assert bound >= circular
+    if duration >= 2.0:
+        assert bound < 1.1 * circular  # the ellipse costs little beyond 0.7 periods
     assert fit.method == "matrix_pencil+nls"
     assert abs(fit.alpha - ALPHA) < 4.5 * fit.alpha_std
     assert abs(fit.nutation_frequency - OMEGA) < 4.5 * fit.nutation_frequency_std
@@ -89,9 +100,14 @@ def test_elliptic_motion_is_made_circular_by_the_inertia_weighting() -> None:
     assert fit.nutation_frequency == pytest.approx(omega, abs=4 * fit.nutation_frequency_std)
     assert abs(fit.alpha + 0.3) < 4 * fit.alpha_std
     assert fit.amplitude == pytest.approx(0.05, rel=0.05)  # the q semi-axis
-    # Unweighted, the ellipse is a second (counter-rotating) component: a worse fit.
+    # Unweighted, the ellipse is a counter-rotating component at -Omega with the same
+    # pole: the elliptic model fits it as well, a single circular phasor cannot.
     plain = fit_decay(t, q, r)
-    assert plain.noise_std > 1.5 * fit.noise_std
+    assert plain.noise_std == pytest.approx(fit.noise_std, rel=0.05)
+    assert abs(plain.alpha + 0.3) < 4 * plain.alpha_std
+    assert plain.nutation_frequency == pytest.approx(omega, abs=4 * plain.nutation_frequency_std)
+    circle = fit_decay(t, q, r, elliptic=False)
+    assert circle.noise_std > 1.5 * fit.noise_std
 
 
 def test_nutation_frequency_of_the_axisymmetric_body() -> None:
@@ -125,7 +141,11 @@ def test_slider_transient_two_modes_or_skip() -> None:
     one = fit_decay(t, q, r)
     two = fit_decay(t, q, r, modes=2)
     skipped = fit_decay(t, q, r, skip_transient=1.5)
-    assert abs(one.alpha - ALPHA) > 5 * one.alpha_std  # the transient biases one mode
+    # The transient biases one mode; the consistency check (a refit without the first
+    # nutation period) sees it, and the reported std covers the bias.
+    assert abs(one.alpha - ALPHA) > 0.05 * abs(ALPHA)
+    assert abs(one.alpha - ALPHA) < 2 * one.alpha_std
+    assert not one.converged
     assert abs(two.alpha - ALPHA) < 4 * two.alpha_std
     assert two.nutation_frequency == pytest.approx(OMEGA, abs=4 * two.nutation_frequency_std)
     assert abs(skipped.alpha - ALPHA) < 4 * skipped.alpha_std

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ALPHA, AMPLITUDE, OMEGA, make_signal
+from estimation_signals import ALPHA, AMPLITUDE, OMEGA, make_signal
 
 from nutation_sim.errors import ParameterError
 from nutation_sim.estimation import (

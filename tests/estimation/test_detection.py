@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import make_signal
+from estimation_signals import make_signal
 
 from nutation_sim.estimation import FitStatus, detection_threshold, fit_decay
 

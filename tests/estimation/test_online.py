@@ -7,12 +7,19 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ALPHA, AMPLITUDE, OMEGA, Signal, make_signal
+from estimation_signals import ALPHA, AMPLITUDE, OMEGA, Signal, make_signal
 
 from nutation_sim.errors import ParameterError
-from nutation_sim.estimation import FitStatus, OnlineDecayEstimator, crb_alpha, fit_decay
+from nutation_sim.estimation import (
+    FitStatus,
+    OnlineDecayEstimator,
+    crb_alpha,
+    crb_alpha_elliptic,
+    fit_decay,
+)
 
 LN10 = math.log(10.0)
+PERIOD = 2.0 * math.pi / OMEGA  # 2.7 s
 
 
 def _feed(est: OnlineDecayEstimator, s: Signal) -> None:
@@ -35,13 +42,22 @@ def test_known_alpha_within_its_reported_std(snr_db: float, duration: float) -> 
     est = OnlineDecayEstimator()
     _feed(est, s)
     fit = est.estimate()
+    # The filter models the ellipse: its bound (above the circular one below a period).
     bound = math.sqrt(
-        crb_alpha(
-            amplitude=AMPLITUDE, alpha=ALPHA, noise_var=s.noise_var, dt=0.01, samples=s.t.size
+        crb_alpha_elliptic(
+            s.t, amplitude=AMPLITUDE, alpha=ALPHA, omega=OMEGA, noise_var=s.noise_var
         )
     )
     assert est.initialised
-    assert fit.status is FitStatus.CONVERGED
+    if duration >= PERIOD:
+        assert fit.status is FitStatus.CONVERGED
+    else:
+        # Less than a nutation period: not CONVERGED, however small the std.
+        assert fit.status is FitStatus.CONVERGING and fit.relative_std < 0.1
+        assert est.first_converged is None
+        short = OnlineDecayEstimator(min_periods=0.0)
+        _feed(short, s)
+        assert short.estimate().status is FitStatus.CONVERGED
     assert abs(fit.alpha - ALPHA) < 4.5 * fit.alpha_std
     assert abs(fit.nutation_frequency - OMEGA) < 4.5 * fit.nutation_frequency_std
     assert fit.alpha_std == pytest.approx(bound, rel=0.25)
@@ -190,7 +206,8 @@ def test_no_nutation_growing_and_elliptic() -> None:
     for ti, wi in zip(t[:800].tolist(), w.tolist(), strict=True):
         est.update(ti, wi.real + 1e-3 * rng.standard_normal(), wi.imag * a / b)
     fit = est.estimate()
-    assert fit.nutation_frequency == pytest.approx(omega, rel=1e-3)
+    assert fit.nutation_frequency == pytest.approx(omega, abs=4.5 * fit.nutation_frequency_std)
+    assert fit.nutation_frequency == pytest.approx(omega, rel=3e-3)
     assert fit.alpha == pytest.approx(-0.3, abs=5 * fit.alpha_std)
 
 

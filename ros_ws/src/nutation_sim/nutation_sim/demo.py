@@ -93,6 +93,8 @@ def run_suite(
     import rclpy
     from nutation_msgs.msg import DamperState, DecayEstimate
     from nutation_msgs.srv import ApplyImpulse
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
 
     params, _, _ = load_parameters(params_file, "dynamics")
@@ -117,8 +119,9 @@ def run_suite(
 
     node.create_subscription(DamperState, "damper_state", on_state, 100)
     node.create_subscription(DecayEstimate, "decay_estimate", on_estimate, 10)
-    reset = node.create_client(Trigger, "reset")
-    impulse = node.create_client(ApplyImpulse, "apply_impulse")
+    reset: Any = node.create_client(Trigger, "reset")
+    impulse: Any = node.create_client(ApplyImpulse, "apply_impulse")
+    set_parameters: Any = node.create_client(SetParameters, "dynamics/set_parameters")
 
     def spin_until(what: str, condition: Any, limit: float) -> None:
         deadline = time.monotonic() + limit
@@ -144,10 +147,9 @@ def run_suite(
             )
         )
         procs.append(_Process("estimator", [str(lib / "estimator"), *common, *sim_time], log_dir))
-        # Both subscribers exist before the dynamics starts, so nothing is missed.
         spin_until(
-            "the recorder and the estimator to subscribe to damper_state",
-            lambda: node.count_subscribers("damper_state") >= 3,
+            "the estimator to subscribe to damper_state",
+            lambda: node.count_subscribers("damper_state") >= 2,
             timeout,
         )
         procs.append(
@@ -165,15 +167,28 @@ def run_suite(
                     "-p",
                     "initial.r:=0.0",
                     "-p",
+                    "paused:=true",
+                    "-p",
                     f"imu.gyro_noise_density:={gyro_noise_density!r}",
                 ],
                 log_dir,
             )
         )
-        spin_until("the first damper_state", lambda: seen["states"] > 0, timeout)
-        # Restart at t = 0 now that everyone listens: the bag holds the whole run.
+        # The dynamics starts paused. The recorder subscribes once it sees a
+        # publisher (it learns the type from the graph, as rosbag2 does); when
+        # everyone listens, time starts at t = 0 and the bag holds the whole run.
+        spin_until(
+            "the recorder to subscribe to damper_state",
+            lambda: node.count_subscribers("damper_state") >= 3,
+            timeout,
+        )
         call(reset, Trigger.Request())
-        seen["t"] = 0.0
+        unpause = SetParameters.Request(
+            parameters=[Parameter("paused", value=False).to_parameter_msg()]
+        )
+        reply = call(set_parameters, unpause)
+        if not reply.results[0].successful:
+            raise DemoError(f"could not start the dynamics: {reply.results[0].reason}")
         spin_until(f"t = {impulse_time} s", lambda: seen["t"] >= impulse_time, timeout)
         req = ApplyImpulse.Request()
         req.impulse.z = impulse_z
@@ -248,7 +263,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--impulse-time must be before the end of --duration")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if "ROS_DOMAIN_ID" not in os.environ:
-        os.environ["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
+        # 51..100: apart from the tests' 1..50, inside the range Linux DDS ports allow.
+        os.environ["ROS_DOMAIN_ID"] = str(51 + os.getpid() % 50)
     try:
         share, _ = _share_and_lib()
         params_file = args.params or share / "config" / "spin_table.yaml"
@@ -258,7 +274,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             shutil.rmtree(bag)  # the demo's own output from an earlier run
         out.mkdir(parents=True, exist_ok=True)
         print(
-            f"demo: running the suite on {params_file.name} (ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']})"
+            f"demo: running the suite on {params_file.name} "
+            f"(ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']})"
         )
         start = time.monotonic()
         seen = run_suite(

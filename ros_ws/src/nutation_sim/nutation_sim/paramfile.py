@@ -51,6 +51,9 @@ IGNORED_KEYS: frozenset[str] = frozenset(
     {"publish_rate", "time_scale", "clock_mode", "frame_id", "seed", "use_sim_time"}
 )
 IGNORED_PREFIXES: tuple[str, ...] = ("imu.",)
+#: The paper's groups, derived from the SI values. Bags and messages carry them
+#: for readers; here they are checked against the SI values, never used instead.
+DERIVED_KEYS: tuple[str, ...] = ("inertia_ratio", "mass_ratio", "frequency_ratio", "damping_ratio")
 
 _WILDCARDS = ("/**", "**")
 
@@ -177,8 +180,11 @@ def parameters_from_mapping(
     initial: dict[str, float] = {}
     model: Model = "paper"
     known = (*PHYSICS_KEYS, *INITIAL_KEYS)
+    derived: dict[str, float] = {}
     for key, value in mapping.items():
-        if key == "model":
+        if key in DERIVED_KEYS:
+            derived[key] = _float(key, value)
+        elif key == "model":
             model = check_model(value)
         elif key in INITIAL_KEYS:
             initial[key.split(".", 1)[1]] = _float(key, value)
@@ -188,8 +194,17 @@ def parameters_from_mapping(
             close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise ParameterError(f"unknown parameter {key!r}{hint}")
+    if physics.get("inertia.transverse_z") == physics.get("inertia.transverse"):
+        # Iz written out equal to Iy (as messages do) is the symmetric body.
+        physics.pop("inertia.transverse_z", None)
     params = DamperParameters.from_dict(physics)
     params.check_for_model(model)
+    for key, given in derived.items():
+        actual = float(getattr(params, key))
+        if not math.isclose(given, actual, rel_tol=1e-6, abs_tol=1e-12):
+            raise ParameterError(
+                f"{key} = {given!r} disagrees with the SI parameters, which give {actual!r}"
+            )
     return (
         params,
         model,

@@ -81,3 +81,40 @@ __all__ = [
     "recover_bag",
     "write_run_info",
 ]
+
+# Telemetry of suite bags (issue 6).
+from nutation_sim.bag.telemetry import (
+    AmbiguousTopicError,
+    BodyRates,
+    DamperStates,
+    EmptyTelemetryError,
+    RunInfoInvalidError,
+    RunInfoMissingError,
+    StoredRun,
+    TelemetryTopicError,
+    TelemetryTypeError,
+    find_telemetry_topic,
+    read_body_rates,
+    read_damper_states,
+    read_rates,
+    read_stored_run,
+    require_stored_run,
+)
+
+__all__ += [
+    "AmbiguousTopicError",
+    "BodyRates",
+    "DamperStates",
+    "EmptyTelemetryError",
+    "RunInfoInvalidError",
+    "RunInfoMissingError",
+    "StoredRun",
+    "TelemetryTopicError",
+    "TelemetryTypeError",
+    "find_telemetry_topic",
+    "read_body_rates",
+    "read_damper_states",
+    "read_rates",
+    "read_stored_run",
+    "require_stored_run",
+]

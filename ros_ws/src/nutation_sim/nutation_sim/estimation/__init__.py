@@ -1,7 +1,8 @@
 """Estimators of the nutation decay from body rates (numpy and scipy only, no rclpy).
 
 - :func:`fit_decay`: batch fit (matrix pencil seed, nonlinear least squares).
-- :class:`OnlineDecayEstimator`: EKF on [Re z, Im z, alpha, Omega], one sample at a time.
+- :class:`OnlineDecayEstimator`: EKF on the elliptic nutation [w1, w2, alpha, Omega]
+  (two counter-rotating phasors with a common pole), one sample at a time.
 - :mod:`~nutation_sim.estimation.crb`: the Cramer-Rao bounds they are measured against.
 - :class:`DecayFit`: the result, mirroring ``nutation_msgs/msg/DecayEstimate``.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 from nutation_sim.estimation.batch import fit_decay
 from nutation_sim.estimation.crb import (
     crb_alpha,
+    crb_alpha_elliptic,
     crb_alpha_limit,
     crb_alpha_times,
     crb_omega,
@@ -35,6 +37,7 @@ __all__ = [
     "OnlineDecayEstimator",
     "axis_ratio",
     "crb_alpha",
+    "crb_alpha_elliptic",
     "crb_alpha_limit",
     "crb_alpha_times",
     "crb_omega",

@@ -40,46 +40,90 @@ from nutation_sim.estimation.result import DecayFit, build_fit
 METHOD = "matrix_pencil+nls"
 MIN_SAMPLES_PER_MODE = 8
 MAX_EXPONENT = 700.0  # keep exp() finite while the optimiser explores
+MODE_PARAMS = 4  # per extra mode: Re b, Im b, alpha, omega
+CONSISTENCY_CHI2 = 6.63  # 99 % point of chi-square(1), see _consistency
+NOISE_REJECT_SIGMAS = 4.0  # see noise_misfit
 
 
-def _model(theta: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sum of modes and the per-mode exponentials exp((alpha + i omega) tau)."""
-    p = theta.reshape(-1, 4)
-    s = p[:, 2] + 1j * p[:, 3]
-    expo = s[np.newaxis, :] * tau[:, np.newaxis]
-    expo = np.minimum(expo.real, MAX_EXPONENT) + 1j * expo.imag
-    e = np.exp(expo)
-    b = p[:, 0] + 1j * p[:, 1]
-    return e @ b, e
+def nutation_params(elliptic: bool) -> int:
+    """Parameters of the nutation block: (Re w1, Im w1, [Re w2, Im w2,] alpha, Omega)."""
+    return 6 if elliptic else 4
 
 
-def _residuals(theta: np.ndarray, tau: np.ndarray, z: np.ndarray, k: float) -> np.ndarray:
-    m, _ = _model(theta, tau)
+def _cexp(x: np.ndarray) -> np.ndarray:
+    out: np.ndarray = np.exp(np.minimum(x.real, MAX_EXPONENT) + 1j * x.imag)
+    return out
+
+
+def _cexp1(x: complex) -> complex:
+    return complex(np.exp(complex(min(x.real, MAX_EXPONENT), x.imag)))
+
+
+def _model(
+    theta: np.ndarray, tau: np.ndarray, elliptic: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+    """Model z(tau), exp((alpha + i Omega) tau), its conjugate (elliptic) and the extra
+    modes' exponentials exp(s_k tau)."""
+    m_nut = nutation_params(elliptic)
+    alpha, omega = theta[m_nut - 2], theta[m_nut - 1]
+    e1 = _cexp((alpha + 1j * omega) * tau)
+    m = (theta[0] + 1j * theta[1]) * e1
+    e2 = None
+    if elliptic:
+        e2 = e1.conj()  # exp((alpha - i Omega) tau): the counter-rotating phasor
+        m = m + (theta[2] + 1j * theta[3]) * e2
+    p = theta[m_nut:].reshape(-1, MODE_PARAMS)
+    ex = _cexp((p[:, 2] + 1j * p[:, 3])[np.newaxis, :] * tau[:, np.newaxis])
+    if p.shape[0]:
+        m = m + ex @ (p[:, 0] + 1j * p[:, 1])
+    return m, e1, e2, ex
+
+
+def _residuals(
+    theta: np.ndarray, tau: np.ndarray, z: np.ndarray, k: float, elliptic: bool
+) -> np.ndarray:
+    m, *_ = _model(theta, tau, elliptic)
     d = z - m
     return np.concatenate((d.real, d.imag / k))
 
 
-def _jacobian(theta: np.ndarray, tau: np.ndarray, z: np.ndarray, k: float) -> np.ndarray:
-    p = theta.reshape(-1, 4)
-    _, e = _model(theta, tau)
+def _jacobian(
+    theta: np.ndarray, tau: np.ndarray, z: np.ndarray, k: float, elliptic: bool
+) -> np.ndarray:
+    m_nut = nutation_params(elliptic)
+    _, e1, e2, ex = _model(theta, tau, elliptic)
+    dm = np.empty((tau.size, theta.size), dtype=complex)
+    u = (theta[0] + 1j * theta[1]) * e1
+    dm[:, 0] = e1
+    dm[:, 1] = 1j * e1
+    if e2 is not None:
+        v = (theta[2] + 1j * theta[3]) * e2
+        dm[:, 2] = e2
+        dm[:, 3] = 1j * e2
+        dm[:, 4] = tau * (u + v)
+        dm[:, 5] = 1j * tau * (u - v)
+    else:
+        dm[:, 2] = tau * u
+        dm[:, 3] = 1j * tau * u
+    p = theta[m_nut:].reshape(-1, MODE_PARAMS)
     b = p[:, 0] + 1j * p[:, 1]
-    n, modes = e.shape
-    dm = np.empty((n, 4 * modes), dtype=complex)
-    dm[:, 0::4] = e
-    dm[:, 1::4] = 1j * e
-    dm[:, 2::4] = tau[:, np.newaxis] * e * b[np.newaxis, :]
-    dm[:, 3::4] = 1j * dm[:, 2::4]
+    dx = dm[:, m_nut:]
+    dx[:, 0::4] = ex
+    dx[:, 1::4] = 1j * ex
+    dx[:, 2::4] = tau[:, np.newaxis] * ex * b[np.newaxis, :]
+    dx[:, 3::4] = 1j * dx[:, 2::4]
     return -np.concatenate((dm.real, dm.imag / k), axis=0)
 
 
 def refine(
-    theta: np.ndarray, tau: np.ndarray, z: np.ndarray, k: float
-) -> tuple[np.ndarray, np.ndarray]:
+    theta: np.ndarray, tau: np.ndarray, z: np.ndarray, k: float, elliptic: bool = True
+) -> np.ndarray:
+    """Least-squares refinement of ``theta`` (layout of :class:`Solution`)."""
     result = scipy.optimize.least_squares(
         _residuals,
         theta,
         jac=_jacobian,
-        args=(tau, z, k),
+        args=(tau, z, k, elliptic),
         method="lm",
         x_scale="jac",
         xtol=1e-12,
@@ -88,27 +132,95 @@ def refine(
     )
     if not np.all(np.isfinite(result.x)):
         raise EstimationError(f"the least-squares refinement failed: {result.message}")
-    return np.asarray(result.x, dtype=float), np.asarray(result.jac, dtype=float)
+    return normalised(np.asarray(result.x, dtype=float), elliptic)
 
 
-def _select_nutation(theta: np.ndarray, nutation_hint: float | None) -> int:
-    p = theta.reshape(-1, 4)
-    if p.shape[0] == 1:
+def normalised(theta: np.ndarray, elliptic: bool) -> np.ndarray:
+    """The same model with w1 the larger phasor: Omega is the dominant rotation.
+
+    w1 exp((alpha + i Omega) t) + w2 exp((alpha - i Omega) t) is unchanged by swapping
+    w1 and w2 and negating Omega.
+    """
+    if not elliptic or math.hypot(theta[0], theta[1]) >= math.hypot(theta[2], theta[3]):
+        return theta
+    out: np.ndarray = theta.copy()
+    out[0:2], out[2:4], out[5] = theta[2:4], theta[0:2], -theta[5]
+    return out
+
+
+def linear_amplitudes(
+    poles: np.ndarray, tau: np.ndarray, z: np.ndarray, k: float, elliptic: bool
+) -> np.ndarray:
+    """theta for fixed poles (nutation first), amplitudes by linear least squares."""
+    m_nut = nutation_params(elliptic)
+    theta = np.zeros(m_nut + MODE_PARAMS * (poles.size - 1))
+    theta[m_nut - 2], theta[m_nut - 1] = poles[0].real, poles[0].imag
+    if poles.size > 1:
+        p = theta[m_nut:].reshape(-1, MODE_PARAMS)
+        p[:, 2], p[:, 3] = poles[1:].real, poles[1:].imag
+    jac = -_jacobian(theta, tau, z, k, elliptic)
+    lin = [0, 1, 2, 3] if elliptic else [0, 1]
+    lin += [m_nut + MODE_PARAMS * j + c for j in range(poles.size - 1) for c in (0, 1)]
+    target = np.concatenate((z.real, z.imag / k))
+    amp, *_ = np.linalg.lstsq(jac[:, lin], target, rcond=None)
+    theta[lin] = amp
+    return theta
+
+
+def _select_nutation(
+    poles: np.ndarray, nutation_hint: float | None, amplitudes: np.ndarray | None = None
+) -> int:
+    if poles.size == 1:
         return 0
+    # Only poles carrying at least 5 % of the largest amplitude (not noise poles).
+    big = np.ones(poles.size, dtype=bool)
+    if amplitudes is not None and np.max(np.abs(amplitudes)) > 0.0:
+        big = np.abs(amplitudes) >= 0.05 * np.max(np.abs(amplitudes))
     if nutation_hint is not None:
-        return int(np.argmin(np.abs(p[:, 3] - nutation_hint)))
-    # The slider mode is the fast-decaying one: nutation is the slowest decay.
-    return int(np.argmax(p[:, 2]))
+        # The ellipse holds both senses of rotation: compare |omega|.
+        score = np.abs(np.abs(poles.imag) - abs(nutation_hint))
+    else:
+        # The slider mode is the fast-decaying one: nutation is the slowest decay.
+        score = -poles.real
+    return int(np.argmin(np.where(big, score, np.inf)))
+
+
+def _seed(
+    t: np.ndarray, z: np.ndarray, modes: int, elliptic: bool, nutation_hint: float | None
+) -> tuple[np.ndarray, float]:
+    """Seed poles (nutation first) from the pencil, and the seed stretch's end [s].
+
+    An elliptic nutation holds two poles, alpha +- i Omega: with extra modes the pencil
+    is one order higher, and the nutation's mirror pole (the one nearest to
+    alpha - i Omega) is dropped; the strongest of the rest are the extra modes.
+    """
+    order = modes + 1 if elliptic and modes > 1 else modes
+    try:
+        s, b, _, t_seed_end = seed_poles(t, z, order=order)
+    except EstimationError:
+        if order == modes:
+            raise
+        s, b, _, t_seed_end = seed_poles(t, z, order=modes)
+    i = _select_nutation(s, nutation_hint, b)
+    rest = np.delete(np.arange(s.size), i)
+    if rest.size > modes - 1:
+        mirror = rest[int(np.argmin(np.abs(s[rest] - np.conj(s[i]))))]
+        rest = rest[rest != mirror]
+        rest = rest[np.argsort(-np.abs(b[rest]))][: modes - 1]
+    return np.concatenate((s[i : i + 1], s[rest])), t_seed_end
 
 
 @dataclass(frozen=True)
 class Solution:
-    """A converged least-squares fit of ``modes`` damped exponentials.
+    """A converged least-squares fit: the nutation plus ``modes - 1`` extra modes.
 
-    theta holds (Re b, Im b, alpha, omega) per mode, b the amplitude at tau = 0;
-    cov is its covariance (J^T J)^-1 s^2 with s^2 = noise_var, the per-axis noise
-    variance (given, or RSS / (2N - p)); rss and total are the residual and total
-    sums of squares of the real components (Im scaled by 1/k).
+    theta holds the nutation block (Re w1, Im w1, Re w2, Im w2, alpha, Omega) (without
+    w2 when not elliptic; w1, w2 the co- and counter-rotating amplitudes at tau = 0,
+    |w1| >= |w2|), then (Re b, Im b, alpha, omega) per extra mode. cov is its
+    covariance (J^T J)^-1 s^2 with s^2 = noise_var, the per-axis noise variance
+    (given, or RSS / (2N - p)), times ``misfit`` (>= 1, see :func:`misfit_factor`);
+    rss and total are the residual and total sums of squares of the real components
+    (Im scaled by 1/k).
     """
 
     theta: np.ndarray
@@ -117,42 +229,81 @@ class Solution:
     rss: float
     total: float
     noise_var: float
+    elliptic: bool = True
+    misfit: float = 1.0
+
+    @property
+    def i_alpha(self) -> int:
+        return nutation_params(self.elliptic) - 2
+
+    @property
+    def alpha(self) -> float:
+        return float(self.theta[self.i_alpha])
+
+    @property
+    def omega(self) -> float:
+        return float(self.theta[self.i_alpha + 1])
+
+    @property
+    def alpha_var(self) -> float:
+        return float(self.cov[self.i_alpha, self.i_alpha])
+
+    @property
+    def omega_var(self) -> float:
+        return float(self.cov[self.i_alpha + 1, self.i_alpha + 1])
+
+    def amplitude(self, tau: float = 0.0) -> float:
+        """Semi-major axis |w1| + |w2| of the (weighted) ellipse at tau [rad/s]."""
+        a = math.hypot(self.theta[0], self.theta[1])
+        if self.elliptic:
+            a += math.hypot(self.theta[2], self.theta[3])
+        return a * math.exp(min(self.alpha * tau, MAX_EXPONENT))
 
 
 def solve(
-    t: np.ndarray, z: np.ndarray, k: float, *, modes: int, noise_var: float | None
+    t: np.ndarray,
+    z: np.ndarray,
+    k: float,
+    *,
+    modes: int,
+    noise_var: float | None,
+    elliptic: bool = True,
+    nutation_hint: float | None = None,
 ) -> Solution:
     """Pencil seed and least-squares refinement of z(t) (t strictly increasing)."""
     needed = MIN_SAMPLES_PER_MODE * modes
-    s, b, t_seed, t_seed_end = seed_poles(t, z, order=modes)
+    poles, t_seed_end = _seed(t, z, modes, elliptic, nutation_hint)
     t0 = float(t[0])
     tau = t - t0
-    # Amplitudes referred to t0 instead of the seed stretch's start.
-    b = b * np.exp(s * (t0 - t_seed))
-    theta = np.column_stack((b.real, b.imag, s.real, s.imag)).ravel()
-
     window_end = max(t_seed_end - t0, float(tau[min(tau.size - 1, 2 * needed)]))
+    theta: np.ndarray | None = None
     while True:
         n_win = int(np.searchsorted(tau, window_end, side="right"))
         if n_win >= tau.size:
             break
         if n_win > needed:
-            theta, _ = refine(theta, tau[:n_win], z[:n_win], k)
+            if theta is None:
+                theta = linear_amplitudes(poles, tau[:n_win], z[:n_win], k, elliptic)
+            theta = refine(theta, tau[:n_win], z[:n_win], k, elliptic)
         window_end *= 2.0
-    theta, jac = refine(theta, tau, z, k)
-    return solution_from(theta, jac, tau, z, k, noise_var)
+    if theta is None:
+        theta = linear_amplitudes(poles, tau, z, k, elliptic)
+    theta = refine(theta, tau, z, k, elliptic)
+    return solution_from(theta, tau, z, k, noise_var, elliptic=elliptic)
 
 
 def solution_from(
     theta: np.ndarray,
-    jac: np.ndarray,
     tau: np.ndarray,
     z: np.ndarray,
     k: float,
     noise_var: float | None,
+    *,
+    elliptic: bool = True,
 ) -> Solution:
     """Residual sums, noise variance and covariance of a converged fit."""
-    res = _residuals(theta, tau, z, k)
+    jac = _jacobian(theta, tau, z, k, elliptic)
+    res = _residuals(theta, tau, z, k, elliptic)
     rss = float(res @ res)
     dof = max(2 * tau.size - theta.size, 1)
     total = float(np.sum(z.real**2 + (z.imag / k) ** 2))
@@ -164,7 +315,87 @@ def solution_from(
     tiny = sv[0] * 1e-14 if sv.size else 0.0
     inv_sv2 = 1.0 / np.maximum(sv, max(tiny, 1e-300)) ** 2
     cov = (vt.T * inv_sv2) @ vt * noise_var
-    return Solution(theta=theta, cov=cov, tau=tau, rss=rss, total=total, noise_var=noise_var)
+    return Solution(
+        theta=theta,
+        cov=cov,
+        tau=tau,
+        rss=rss,
+        total=total,
+        noise_var=noise_var,
+        elliptic=elliptic,
+    )
+
+
+def noise_misfit(chi2: float, dof: int) -> float:
+    """1, or chi2 / dof when the residual chi-square rejects a given noise variance.
+
+    chi2 = RSS / s^2 has mean dof and standard deviation sqrt(2 dof) when the model
+    and s^2 are right; beyond NOISE_REJECT_SIGMAS of them the misfit dominates and
+    the residual variance, not the given noise, sets the covariance.
+    """
+    if dof <= 0:
+        return 1.0
+    ratio = chi2 / dof
+    return ratio if ratio > 1.0 + NOISE_REJECT_SIGMAS * math.sqrt(2.0 / dof) else 1.0
+
+
+def shifted(theta: np.ndarray, tau0: float, elliptic: bool) -> np.ndarray:
+    """theta with the amplitudes referred to tau0 instead of 0."""
+    m_nut = nutation_params(elliptic)
+    out: np.ndarray = theta.copy()
+    alpha, omega = theta[m_nut - 2], theta[m_nut - 1]
+    g = _cexp1(complex(alpha, omega) * tau0)
+    w1 = complex(theta[0], theta[1]) * g
+    out[0], out[1] = w1.real, w1.imag
+    if elliptic:
+        w2 = complex(theta[2], theta[3]) * g.conjugate()
+        out[2], out[3] = w2.real, w2.imag
+    p = out[m_nut:].reshape(-1, MODE_PARAMS)
+    for row in p:
+        b = complex(row[0], row[1]) * _cexp1(complex(row[2], row[3]) * tau0)
+        row[0], row[1] = b.real, b.imag
+    return out
+
+
+def _consistency(
+    sol: Solution, t: np.ndarray, z: np.ndarray, k: float, modes: int, misfit: float
+) -> tuple[float, float]:
+    """Model-error variances of alpha and Omega from a refit of the later data.
+
+    The record without its first nutation period is refitted; for a correct model the
+    two nested estimates differ by d with var(d) ~ var_late - var_all. When d^2
+    exceeds CONSISTENCY_CHI2 times that (e.g. a leftover slider transient, which a
+    smooth residual does not reveal), the excess d^2 - var(d) is model error and is
+    added to the variance. Each fit's variance uses its own residual variance, so a
+    misfit confined to the early data does not hide the disagreement.
+    """
+    period = 2.0 * math.pi / abs(sol.omega) if sol.omega != 0.0 else math.inf
+    i0 = int(np.searchsorted(sol.tau, period, side="left"))
+    needed = 4 * MIN_SAMPLES_PER_MODE * modes
+    if not math.isfinite(period) or t.size - i0 < needed:
+        return 0.0, 0.0
+    tau0 = float(sol.tau[i0])
+    start = shifted(sol.theta, tau0, sol.elliptic)
+    # Extra modes that have died out by tau0 (below 1e-3 of the nutation or the
+    # noise) are left out: undetermined, they would only slow the refit down.
+    m_nut = nutation_params(sol.elliptic)
+    floor = max(1e-3 * sol.amplitude(tau0), math.sqrt(sol.noise_var))
+    extra = start[m_nut:].reshape(-1, MODE_PARAMS)
+    alive = [row for row in extra if math.hypot(row[0], row[1]) > floor]
+    start = np.concatenate([start[:m_nut], *alive])
+    try:
+        theta = refine(start, sol.tau[i0:] - tau0, z[i0:], k, sol.elliptic)
+        late = solution_from(theta, sol.tau[i0:] - tau0, z[i0:], k, None, elliptic=sol.elliptic)
+    except (EstimationError, ValueError, np.linalg.LinAlgError):
+        return 0.0, 0.0
+    out = []
+    for d, v_late, v_all in (
+        (late.alpha - sol.alpha, late.alpha_var, sol.alpha_var * misfit),
+        (late.omega - sol.omega, late.omega_var, sol.omega_var * misfit),
+    ):
+        excess = max(v_late - v_all, 0.0)
+        out.append(d * d - excess if d * d > CONSISTENCY_CHI2 * excess else 0.0)
+    return out[0], out[1]
 
 
 def fit_decay(
@@ -181,6 +412,7 @@ def fit_decay(
     nutation_frequency: float | None = None,
     converge_rel_std: float = 0.1,
     false_alarm: float = DEFAULT_FALSE_ALARM,
+    elliptic: bool = True,
 ) -> DecayFit:
     """Fit z = q + i r ~ b exp((alpha + i Omega) t) to a record of body rates.
 
@@ -229,27 +461,38 @@ def fit_decay(
         )
     z, k = lateral_signal(qq, rr, inertia)
     try:
-        sol = solve(tt, z, k, modes=modes, noise_var=None if noise_std is None else noise_std**2)
+        sol = solve(
+            tt,
+            z,
+            k,
+            modes=modes,
+            noise_var=None if noise_std is None else noise_std**2,
+            elliptic=elliptic,
+            nutation_hint=nutation_frequency,
+        )
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise EstimationError(f"the fit failed: {exc}") from None
-    theta, cov, noise_var, tau = sol.theta, sol.cov, sol.noise_var, sol.tau
-    i = _select_nutation(theta, nutation_frequency)
-    p = theta.reshape(-1, 4)[i]
-    alpha, omega = float(p[2]), float(p[3])
-    alpha_var = float(cov[4 * i + 2, 4 * i + 2])
-    omega_var = float(cov[4 * i + 3, 4 * i + 3])
-    stat = detection_statistic(sol.total, sol.rss, noise_var)
+    misfit = 1.0
+    if noise_std is not None:
+        misfit = noise_misfit(sol.rss / sol.noise_var, 2 * sol.tau.size - sol.theta.size)
+    alpha_var, omega_var = sol.alpha_var * misfit, sol.omega_var * misfit
+    extra = _consistency(sol, tt, z, k, modes, misfit)
+    alpha_var += extra[0]
+    omega_var += extra[1]
+    stat = detection_statistic(sol.total, sol.rss, sol.noise_var * misfit)
     return build_fit(
         method=METHOD,
-        alpha=alpha,
+        alpha=sol.alpha,
         alpha_std=math.sqrt(alpha_var) if alpha_var >= 0.0 else math.inf,
-        nutation_frequency=omega,
+        nutation_frequency=sol.omega,
         nutation_frequency_std=math.sqrt(omega_var) if omega_var >= 0.0 else math.inf,
-        amplitude=float(math.hypot(p[0], p[1])),
-        samples=int(tau.size),
+        amplitude=sol.amplitude(),
+        samples=int(sol.tau.size),
         time=float(tt[0]),
-        noise_std=math.sqrt(noise_var),
+        noise_std=math.sqrt(sol.noise_var * misfit),
         detection_statistic=stat,
-        detection_threshold=detection_threshold(tau.size, false_alarm=false_alarm, modes=modes),
+        detection_threshold=detection_threshold(
+            sol.tau.size, false_alarm=false_alarm, modes=modes, elliptic=elliptic
+        ),
         converge_rel_std=converge_rel_std,
     )

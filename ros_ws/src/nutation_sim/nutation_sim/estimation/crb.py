@@ -20,6 +20,13 @@ as alpha -> 0 it tends to 6 s2 / (A^2 Ts^2 N (N^2 - 1)). S0 S2 - S1^2 = S0^2 var
 the weighted variance of the sample times, which is how it is computed here (no
 cancellation). A is the amplitude at the first sample time. For t_hat = ln(10)/|alpha|,
 the delta method gives var(t_hat) = (ln(10) / alpha^2)^2 CRB(alpha).
+
+The estimators fit the nutation as an ellipse, w1 exp((alpha + i omega) t) +
+w2 exp((alpha - i omega) t), two more real parameters (w2); :func:`crb_alpha_elliptic`
+is the bound for that model (numerically from its 6 x 6 Fisher matrix). For a circular
+signal (w2 = 0) it is within a few per cent of the bound above once the record spans
+a nutation period, but well above it for shorter records (w2 then trades off against
+alpha and omega): 1.04 x at 0.73 periods, 2.6 x at 0.37 periods, 11 x at 0.18 periods.
 """
 
 from __future__ import annotations
@@ -113,3 +120,35 @@ def fisher_information(
     d = np.stack([mu / amplitude, 1j * mu, tau * mu, 1j * tau * mu], axis=1)
     fisher: np.ndarray = (2.0 / noise_var) * np.real(d.conj().T @ d)
     return fisher
+
+
+def crb_alpha_elliptic(
+    t: ArrayLike,
+    *,
+    amplitude: float,
+    alpha: float,
+    omega: float,
+    noise_var: float,
+    counter_amplitude: float = 0.0,
+    phase: float = 0.0,
+    counter_phase: float = 0.0,
+) -> float:
+    """CRB of alpha [1/s^2] for the elliptic model, samples at times ``t`` [s].
+
+    x(t) = A e^{i phase} e^{(alpha + i omega) tau} + B e^{i counter_phase}
+    e^{(alpha - i omega) tau} + w, tau = t - t[0], E|w|^2 = ``noise_var``; A =
+    ``amplitude``, B = ``counter_amplitude`` (0: a circular signal fitted as an
+    ellipse). Parameters: Re, Im of both amplitudes, alpha, omega.
+    """
+    _check(amplitude, noise_var)
+    times = np.asarray(t, dtype=float)
+    if times.ndim != 1 or times.size < 4:
+        raise ParameterError("need at least four sample times")
+    tau = times - times[0]
+    e1 = np.exp((alpha + 1j * omega) * tau)
+    e2 = e1.conj()
+    u = amplitude * np.exp(1j * phase) * e1
+    v = counter_amplitude * np.exp(1j * counter_phase) * e2
+    d = np.stack([e1, 1j * e1, e2, 1j * e2, tau * (u + v), 1j * tau * (u - v)], axis=1)
+    fisher = (2.0 / noise_var) * np.real(d.conj().T @ d)
+    return float(np.linalg.inv(fisher)[4, 4])

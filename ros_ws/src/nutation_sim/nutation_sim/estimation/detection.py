@@ -19,8 +19,12 @@ the signal-to-noise ratio, not on an amplitude. slope_m and offset_m were fitted
 the 90 % and 99 % quantiles of D - ln(N) - ln(modes) over Monte-Carlo fits of pure
 complex white noise (N = 50 to 2000, 300 runs each: 4.5 and 8.1 for one mode, 10.7
 and 15.7 for two; the quantiles fall slowly with N, so the threshold errs towards
-NO_NUTATION for long records). tests/estimation/test_detection.py checks the
-false-alarm rate and the detection of a signal well above the threshold.
+NO_NUTATION for long records). The elliptic model (the estimators' default: two
+counter-rotating phasors with a common pole) was measured the same way: 4.4 and 8.2
+for one mode (slope 1.65, offset 0.63, rounded up to 1.0), 9.4 and 13.2 for two (below
+the circular two-mode quantiles, whose constants it keeps).
+tests/estimation/test_detection.py checks the false-alarm rate and the detection of a
+signal well above the threshold.
 """
 
 from __future__ import annotations
@@ -31,22 +35,29 @@ from nutation_sim.errors import ParameterError
 
 DEFAULT_FALSE_ALARM = 1e-3
 # Tail slope per e-fold of false-alarm probability and offset, per number of modes.
-_SLOPE = {1: 1.55, 2: 2.1}
-_OFFSET = {1: 1.0, 2: 6.0}
+# Keys: (modes, elliptic).
+_SLOPE = {(1, False): 1.55, (2, False): 2.1, (1, True): 1.65, (2, True): 2.1}
+_OFFSET = {(1, False): 1.0, (2, False): 6.0, (1, True): 1.0, (2, True): 6.0}
 
 
 def detection_threshold(
-    samples: int, *, false_alarm: float = DEFAULT_FALSE_ALARM, modes: int = 1
+    samples: int,
+    *,
+    false_alarm: float = DEFAULT_FALSE_ALARM,
+    modes: int = 1,
+    elliptic: bool = False,
 ) -> float:
-    """Threshold on D for ``samples`` complex samples and false-alarm probability."""
+    """Threshold on D for ``samples`` complex samples and false-alarm probability.
+
+    ``elliptic``: the nutation is fitted as an ellipse (two counter-rotating phasors).
+    """
     if not 0.0 < false_alarm < 1.0:
         raise ParameterError(f"false_alarm must be in (0, 1), got {false_alarm!r}")
-    if modes not in _SLOPE:
+    key = (modes, bool(elliptic))
+    if key not in _SLOPE:
         raise ParameterError(f"modes must be 1 or 2, got {modes!r}")
     n = max(int(samples), 2)
-    return (
-        math.log(n) + math.log(modes) + _SLOPE[modes] * math.log(1.0 / false_alarm) + _OFFSET[modes]
-    )
+    return math.log(n) + math.log(modes) + _SLOPE[key] * math.log(1.0 / false_alarm) + _OFFSET[key]
 
 
 def detection_statistic(total_energy: float, residual_energy: float, noise_var: float) -> float:

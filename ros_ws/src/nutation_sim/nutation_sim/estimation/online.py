@@ -1,10 +1,19 @@
-"""Online estimate of the nutation decay: an EKF on [Re z, Im z, alpha, Omega].
+"""Online estimate of the nutation decay: an EKF on the elliptic nutation.
 
-The state propagates exactly between any two sample times, z(t + dt) =
-exp((alpha + i Omega) dt) z(t), so irregular steps and gaps need no special case.
-alpha and Omega are constants without process noise: the filter is then a recursive
-Gauss-Newton solution of the least-squares fit, and its covariance approaches the
-Cramer-Rao bound. Cost per sample is constant (a few 4x4 products).
+The lateral rates z = q + i k r of the nutation mode trace an ellipse, not a circle
+(the slider acts on r only; Iy != Iz without the inertia weighting): two
+counter-rotating phasors with a common pole,
+
+    z(t) = w1(t) + w2(t),  w1(t + dt) = exp((alpha + i Omega) dt) w1(t),
+                           w2(t + dt) = exp((alpha - i Omega) dt) w2(t).
+
+The state is [Re w1, Im w1, Re w2, Im w2, alpha, Omega] (``elliptic=False``: the
+circular [Re z, Im z, alpha, Omega]). It propagates exactly between any two sample
+times, so irregular steps and gaps need no special case. alpha and Omega are
+constants without process noise: the filter is then a recursive Gauss-Newton solution
+of the least-squares fit, and its covariance approaches the Cramer-Rao bound (the two
+extra states cost a few per cent of information once the record spans a nutation
+period, more below). Cost per sample is constant (a few 6x6 products).
 
 Start-up: the samples are buffered and fitted in batch (pencil + least squares,
 ``batch.solve``) when the buffer holds ``init_samples``, then at every doubling, until
@@ -16,14 +25,31 @@ posterior of the buffered data: nothing is counted twice and nothing is wasted. 
 a prior Omega (p (Ix - Iy) / Iy, see ``lateral.nutation_frequency``) the start-up fit
 is also tried from it and the better of the two fits is kept; the prior only seeds
 the fit (the slider shifts the true nutation frequency, so it is not used as
-information). The buffer is capped at ``max_init_samples``; the amortised cost per
-sample stays constant, and after the start it is a few 4x4 products per sample.
+information). The buffer is capped at ``max_init_samples``.
 
 Noise: with ``noise_std`` given, R = s_g^2 diag(1, k^2). Otherwise the filter runs
 with the initial estimate s0^2 and rescales: without process noise and with a diffuse
 prior, P is proportional to R, so the true covariance is c P with
-c = sum(nu' S^-1 nu) / (2n - 4) from the innovations (the prediction-error
+c = sum(nu' S^-1 nu) / (2n - m) from the innovations (m states; the prediction-error
 decomposition of the residual sum of squares), seeded with the start-up fit's RSS.
+With ``noise_std`` given, c = 1 unless that chi-square rejects the given noise (the
+model misfit exceeds it: then c is the chi-square ratio, the residual variance).
+
+Honesty checks (model error, e.g. the slider's leftover transient or nonlinear terms,
+is not noise and is not seen by c when it is smooth):
+
+- consistency: half of ``min_periods`` nutation periods after the first used sample,
+  a second, check filter starts from the main filter's state with its covariance
+  inflated CHECK_INFLATION times (a weak prior), so that it estimates alpha and Omega
+  from the later data (every CHECK_STRIDE-th sample, to keep the cost down). Nested
+  estimates of a correct model differ by
+  d^2 ~ var_check - var_main; when d^2 exceeds CONSISTENCY_CHI2 times that, the excess
+  d^2 - (var_check - var_main) is added to the reported variance (a model-error term;
+  the estimate itself stays the efficient one). Cost: a quarter of a second filter.
+- CONVERGED needs ``min_periods`` nutation periods of data after the first used sample
+  (the ellipse, the decay and the frequency separate only over a period) besides
+  alpha_std / |alpha| below ``converge_rel_std`` with that model-error term included.
+  The start-up fits report at most CONVERGING.
 
 Time: a sample at or before the previous one is dropped and counted; a jump back by
 more than ``backward_reset`` seconds is a new run and resets the filter (status RESET
@@ -38,7 +64,15 @@ from collections.abc import Sequence
 import numpy as np
 
 from nutation_sim.errors import EstimationError, ParameterError
-from nutation_sim.estimation.batch import Solution, refine, solution_from, solve
+from nutation_sim.estimation.batch import (
+    MAX_EXPONENT,
+    Solution,
+    noise_misfit,
+    nutation_params,
+    refine,
+    solution_from,
+    solve,
+)
 from nutation_sim.estimation.detection import (
     DEFAULT_FALSE_ALARM,
     detection_statistic,
@@ -51,8 +85,84 @@ METHOD = "ekf"
 # Floor of the filter's noise variance [rad^2/s^2] (1e-10 rad/s, far below any gyro),
 # so that noise-free or all-zero data cannot make the innovation covariance singular.
 MIN_NOISE_VAR = 1e-20
-LOCK_RADIANS = 0.3  # start the filter once sigma_alpha T and sigma_Omega T are below this
-_EYE4 = np.eye(4)
+LOCK_RADIANS = 0.1  # start the filter once sigma_alpha T and sigma_Omega T are below this
+CHECK_INFLATION = 100.0  # the check filter's prior: the main covariance times this
+CONSISTENCY_CHI2 = 6.63  # 99 % point of chi-square(1): main and check disagree beyond it
+CHECK_MIN_SAMPLES = 8  # the check filter's samples before its estimate counts
+CHECK_STRIDE = 4  # the check filter takes every 4th sample (a diagnostic: a quarter cost)
+
+
+class _Filter:
+    """State, covariance and exact propagation of the (elliptic) nutation EKF."""
+
+    __slots__ = ("P", "elliptic", "eye", "n", "sum_q", "t", "x")
+
+    def __init__(self, x: np.ndarray, P: np.ndarray, t: float, elliptic: bool) -> None:
+        self.x, self.P, self.t, self.elliptic = x, P, t, elliptic
+        self.eye = np.eye(x.size)
+        self.n = 0  # measurement updates
+        self.sum_q = 0.0  # sum of nu' S^-1 nu over them
+
+    def copy(self, inflate: float) -> _Filter:
+        return _Filter(self.x.copy(), self.P * inflate, self.t, self.elliptic)
+
+    @property
+    def i_alpha(self) -> int:
+        return self.x.size - 2
+
+    def predict(self, t: float) -> None:
+        """Propagate state and covariance exactly to time t [s]."""
+        dt = t - self.t
+        if dt == 0.0:
+            return
+        x = self.x
+        ia = self.i_alpha
+        e = math.exp(min(x[ia] * dt, MAX_EXPONENT))
+        c, s = e * math.cos(x[ia + 1] * dt), e * math.sin(x[ia + 1] * dt)
+        ar, ai = c * x[0] - s * x[1], s * x[0] + c * x[1]
+        F = self.eye.copy()
+        F[0, 0], F[0, 1], F[1, 0], F[1, 1] = c, -s, s, c
+        F[0, ia], F[0, ia + 1], F[1, ia], F[1, ia + 1] = dt * ar, -dt * ai, dt * ai, dt * ar
+        new = x.copy()
+        new[0], new[1] = ar, ai
+        if self.elliptic:
+            br, bi = c * x[2] + s * x[3], -s * x[2] + c * x[3]
+            F[2, 2], F[2, 3], F[3, 2], F[3, 3] = c, s, -s, c
+            F[2, ia], F[2, ia + 1], F[3, ia], F[3, ia + 1] = dt * br, dt * bi, dt * bi, -dt * br
+            new[2], new[3] = br, bi
+        self.x = new
+        self.P = F @ self.P @ F.T
+        self.t = t
+
+    def update(self, yr: float, yi: float, R: np.ndarray) -> float | None:
+        """Measurement update with y = Re z, Im z; returns nu' S^-1 nu (None: skipped)."""
+        x, P = self.x, self.P
+        if self.elliptic:
+            zr, zi = x[0] + x[2], x[1] + x[3]
+            PH = P[:, 0:2] + P[:, 2:4]
+            S = PH[0:2] + PH[2:4] + R
+        else:
+            zr, zi = x[0], x[1]
+            PH = P[:, 0:2]
+            S = PH[0:2] + R
+        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        if not (det > 0.0 and math.isfinite(det)):
+            return None  # numerically degenerate: skip rather than corrupt the state
+        Sinv = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
+        nu = np.array([yr - zr, yi - zi])
+        K = PH @ Sinv
+        self.x = x + K @ nu
+        # Joseph form: stays symmetric positive definite over long runs.
+        A = self.eye.copy()
+        A[:, 0:2] -= K
+        if self.elliptic:
+            A[:, 2:4] -= K
+        P = A @ P @ A.T + K @ R @ K.T
+        self.P = 0.5 * (P + P.T)
+        self.n += 1
+        chi = float(nu @ Sinv @ nu)
+        self.sum_q += chi
+        return chi
 
 
 class OnlineDecayEstimator:
@@ -72,6 +182,10 @@ class OnlineDecayEstimator:
         skip_transient: seconds after the first sample to ignore (slider transient).
         backward_reset: a time jump back by more than this [s] resets the filter.
         false_alarm: false-alarm probability of the NO_NUTATION test.
+        elliptic: model the nutation as an ellipse (two counter-rotating phasors with
+            a common pole); False: one circular phasor (the former model).
+        min_periods: nutation periods of data (from the first used sample) before
+            CONVERGED; the consistency check starts at half of it. 0 turns both off.
     """
 
     def __init__(
@@ -87,6 +201,8 @@ class OnlineDecayEstimator:
         skip_transient: float = 0.0,
         backward_reset: float = 1.0,
         false_alarm: float = DEFAULT_FALSE_ALARM,
+        elliptic: bool = True,
+        min_periods: float = 1.0,
     ) -> None:
         if nutation_frequency is not None and not math.isfinite(nutation_frequency):
             raise ParameterError(f"nutation_frequency must be finite, got {nutation_frequency!r}")
@@ -110,6 +226,8 @@ class OnlineDecayEstimator:
             raise ParameterError(f"skip_transient must be >= 0 s, got {skip_transient!r}")
         if not (math.isfinite(backward_reset) and backward_reset > 0.0):
             raise ParameterError(f"backward_reset must be > 0 s, got {backward_reset!r}")
+        if not (math.isfinite(min_periods) and min_periods >= 0.0):
+            raise ParameterError(f"min_periods must be >= 0, got {min_periods!r}")
         self._prior_omega = nutation_frequency
         self._prior_omega_std = nutation_frequency_std
         self._inertia = None if inertia is None else tuple(float(v) for v in inertia)
@@ -121,6 +239,9 @@ class OnlineDecayEstimator:
         self._skip_transient = skip_transient
         self._backward_reset = backward_reset
         self._false_alarm = false_alarm
+        self._elliptic = bool(elliptic)
+        self._states = nutation_params(self._elliptic)
+        self._min_periods = float(min_periods)
         self.out_of_order = 0  # samples dropped for arriving at or before the previous one
         self.rejected = 0  # samples dropped for being NaN or infinite
         self.resets = 0  # resets, explicit or after a backward time jump
@@ -132,12 +253,13 @@ class OnlineDecayEstimator:
         self._idle_status = idle_status
         self._t_last: float | None = None
         self._t_first: float | None = None
+        self._t_used: float | None = None  # first sample used (after the transient)
         self._buffer: list[tuple[float, float, float]] = []
-        self._x = np.zeros(4)
-        self._P = np.zeros((4, 4))
+        m = self._states
+        self._main = _Filter(np.zeros(m), np.zeros((m, m)), 0.0, self._elliptic)
+        self._check: _Filter | None = None
         self._R = np.eye(2)
         self._noise_var0 = 1.0
-        self._t_state = 0.0
         self._ready = False
         self._next_try = self._init_samples
         self._buffer_fit: DecayFit | None = None
@@ -179,6 +301,8 @@ class OnlineDecayEstimator:
             self._t_first = t
         if t < self._t_first + self._skip_transient:
             return False
+        if self._t_used is None:
+            self._t_used = t
         if not self._ready:
             self._buffer.append((t, q, r))
             if len(self._buffer) >= self._next_try:
@@ -193,7 +317,15 @@ class OnlineDecayEstimator:
         t, z = buf[:, 0], buf[:, 1] + 1j * self._k * buf[:, 2]
         noise_var = None if self._noise_std is None else self._noise_std**2
         try:
-            sol = solve(t, z, self._k, modes=1, noise_var=noise_var)
+            sol: Solution | None = solve(
+                t,
+                z,
+                self._k,
+                modes=1,
+                noise_var=noise_var,
+                elliptic=self._elliptic,
+                nutation_hint=self._prior_omega,
+            )
         except (EstimationError, ValueError, np.linalg.LinAlgError):
             sol = None
         if self._prior_omega is not None:
@@ -204,33 +336,36 @@ class OnlineDecayEstimator:
                 self._buffer = self._buffer[len(self._buffer) // 2 :]
             self._next_try = min(2 * len(self._buffer), self._max_init_samples)
             return
-        alpha, omega = float(sol.theta[2]), float(sol.theta[3])
+        # Start-up honesty: with a given noise, a residual above it (model misfit)
+        # inflates the covariance by the residual chi-square ratio.
+        misfit = self._noise_misfit(sol.rss / sol.noise_var, 2 * t.size - sol.theta.size)
+        cov = sol.cov * misfit
         span = float(t[-1] - t[0])
+        ia = sol.i_alpha
         # Locked: the model's phase and log-amplitude over the buffer are known to a
         # fraction of a radian, so the filter's linearisation holds from here on.
-        threshold = detection_threshold(t.size, false_alarm=self._false_alarm)
+        threshold = self._threshold(t.size)
         locked = (
-            math.sqrt(sol.cov[2, 2]) * span < LOCK_RADIANS
-            and math.sqrt(sol.cov[3, 3]) * span < LOCK_RADIANS
-            and self._buffer_statistic(sol) > threshold
+            math.sqrt(cov[ia, ia]) * span < LOCK_RADIANS
+            and math.sqrt(cov[ia + 1, ia + 1]) * span < LOCK_RADIANS
+            and detection_statistic(sol.total, sol.rss, sol.noise_var * misfit) > threshold
         )
-        self._buffer_fit = self._fit_from(sol, t, alpha, omega)
-        if self.first_converged is None and self._buffer_fit.converged:
-            self.first_converged = (float(t[-1]), int(t.size))
+        self._buffer_fit = self._fit_from(sol, cov, misfit, t)
         if not locked and len(self._buffer) < self._max_init_samples:
             self._next_try = min(2 * len(self._buffer), self._max_init_samples)
             return
         # Start at the last buffered sample with the fit's state and covariance.
-        tau_end = float(sol.tau[-1])
-        self._x = np.array(sol.theta, dtype=float)
-        self._P = np.array(sol.cov, dtype=float) * (
-            max(sol.noise_var, MIN_NOISE_VAR) / sol.noise_var
-        )
         noise_var = max(sol.noise_var, MIN_NOISE_VAR)
         self._noise_var0 = noise_var
         self._R = noise_var * np.diag([1.0, self._k**2])
-        self._t_state = float(t[0])
-        self._predict(float(t[0]) + tau_end)
+        self._main = _Filter(
+            np.array(sol.theta, dtype=float),
+            np.array(cov, dtype=float) * (noise_var / sol.noise_var),
+            float(t[0]),
+            self._elliptic,
+        )
+        self._main.predict(float(t[0]) + float(sol.tau[-1]))
+        self._check = None
         self._n = int(t.size)
         self._sum_q = sol.rss / noise_var
         self._sum_e = sol.total / noise_var
@@ -244,108 +379,119 @@ class OnlineDecayEstimator:
         omega0 = float(self._prior_omega or 0.0)
         tau = t - t[0]
         b0 = complex(np.mean(z * np.exp(-1j * omega0 * tau)))
+        start = np.zeros(self._states)
+        start[0], start[1], start[-1] = b0.real, b0.imag, omega0
         try:
-            theta, jac = refine(np.array([b0.real, b0.imag, 0.0, omega0]), tau, z, self._k)
+            theta = refine(start, tau, z, self._k, self._elliptic)
+            other = solution_from(theta, tau, z, self._k, noise_var, elliptic=self._elliptic)
         except (EstimationError, ValueError, np.linalg.LinAlgError):
             return sol
-        other = solution_from(theta, jac, tau, z, self._k, noise_var)
         spread = self._prior_omega_std or 0.1 * abs(omega0)
-        if sol is not None and abs(float(sol.theta[3]) - omega0) > 5.0 * spread:
+        if sol is not None and abs(abs(sol.omega) - abs(omega0)) > 5.0 * spread:
             sol = None  # the data-only fit locked onto something else (noise, slider)
         if sol is None or other.rss < sol.rss:
             return other
         return sol
 
-    def _buffer_statistic(self, sol: Solution) -> float:
-        return detection_statistic(sol.total, sol.rss, sol.noise_var)
+    def _threshold(self, samples: int) -> float:
+        return detection_threshold(samples, false_alarm=self._false_alarm, elliptic=self._elliptic)
 
-    def _fit_from(self, sol: Solution, t: np.ndarray, alpha: float, omega: float) -> DecayFit:
-        tau_end = float(sol.tau[-1])
-        amp = math.hypot(float(sol.theta[0]), float(sol.theta[1])) * math.exp(
-            min(alpha * tau_end, 700.0)
-        )
+    def _noise_misfit(self, chi2: float, dof: int) -> float:
+        """1, or chi2 / dof when a given noise is rejected by the residual chi-square."""
+        return 1.0 if self._noise_std is None else noise_misfit(chi2, dof)
+
+    def _fit_from(self, sol: Solution, cov: np.ndarray, misfit: float, t: np.ndarray) -> DecayFit:
+        ia = sol.i_alpha
         return build_fit(
             method=METHOD,
-            alpha=alpha,
-            alpha_std=math.sqrt(max(float(sol.cov[2, 2]), 0.0)),
-            nutation_frequency=omega,
-            nutation_frequency_std=math.sqrt(max(float(sol.cov[3, 3]), 0.0)),
-            amplitude=amp,
+            alpha=sol.alpha,
+            alpha_std=math.sqrt(max(float(cov[ia, ia]), 0.0)),
+            nutation_frequency=sol.omega,
+            nutation_frequency_std=math.sqrt(max(float(cov[ia + 1, ia + 1]), 0.0)),
+            amplitude=sol.amplitude(float(sol.tau[-1])),
             samples=int(t.size),
             time=float(t[-1]),
-            noise_std=math.sqrt(sol.noise_var),
-            detection_statistic=self._buffer_statistic(sol),
-            detection_threshold=detection_threshold(t.size, false_alarm=self._false_alarm),
+            noise_std=math.sqrt(sol.noise_var * misfit),
+            detection_statistic=detection_statistic(sol.total, sol.rss, sol.noise_var * misfit),
+            detection_threshold=self._threshold(t.size),
             converge_rel_std=self._converge_rel_std,
+            may_converge=False,  # only the running filter, after its checks, converges
         )
 
-    def _predict(self, t: float) -> None:
-        """Propagate state and covariance exactly to time t [s]."""
-        dt = t - self._t_state
-        if dt == 0.0:
-            return
-        x = self._x
-        e = math.exp(min(x[2] * dt, 700.0))
-        c, s = math.cos(x[3] * dt), math.sin(x[3] * dt)
-        zr = e * (c * x[0] - s * x[1])
-        zi = e * (s * x[0] + c * x[1])
-        F = np.array(
-            [
-                [e * c, -e * s, dt * zr, -dt * zi],
-                [e * s, e * c, dt * zi, dt * zr],
-                [0.0, 0.0, 1.0, 0.0],
-                [0.0, 0.0, 0.0, 1.0],
-            ]
-        )
-        self._x = np.array([zr, zi, x[2], x[3]])
-        self._P = F @ self._P @ F.T
-        self._t_state = t
+    def _period(self) -> float:
+        omega = abs(float(self._main.x[-1]))
+        return 2.0 * math.pi / omega if omega > 0.0 else math.inf
 
     def _step(self, t: float, yr: float, yi: float) -> None:
-        self._predict(t)
-        x, P = self._x, self._P
-        R = self._R
-        nu = np.array([yr - x[0], yi - x[1]])
-        S = P[:2, :2] + R
-        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-        if not (det > 0.0 and math.isfinite(det)):
-            self.rejected += 1  # numerically degenerate: skip rather than corrupt the state
+        main = self._main
+        main.predict(t)
+        chi = main.update(yr, yi, self._R)
+        if chi is None:
+            self.rejected += 1
             return
-        Sinv = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
-        K = P[:, :2] @ Sinv
-        x = x + K @ nu
-        # Joseph form: stays symmetric positive definite over long runs.
-        A = _EYE4.copy()
-        A[:, :2] -= K
-        P = A @ P @ A.T + K @ R @ K.T
-        self._x, self._P = x, 0.5 * (P + P.T)
         self._n += 1
-        self._sum_q += float(nu @ Sinv @ nu)
-        self._sum_e += yr * yr / R[0, 0] + yi * yi / R[1, 1]
+        self._sum_q += chi
+        self._sum_e += yr * yr / self._R[0, 0] + yi * yi / self._R[1, 1]
+        check = self._check
+        if check is not None:
+            if self._n % CHECK_STRIDE == 0:
+                check.predict(t)
+                check.update(yr, yi, self._R)
+        elif self._min_periods > 0.0 and self._span(t) >= 0.5 * self._min_periods * self._period():
+            # From here on a second filter with a weak prior reads the later data.
+            self._check = main.copy(CHECK_INFLATION)
         if self.first_converged is None and self._converged_now():
             self.first_converged = (t, self._n)
+
+    def _span(self, t: float) -> float:
+        return t - (self._t_used if self._t_used is not None else t)
 
     # -- estimates -----------------------------------------------------------
 
     def _scale(self) -> float:
         """c: the ratio of the actual to the assumed noise variance."""
+        dof = 2 * self._n - self._states
         if self._noise_std is not None:
-            return 1.0
-        dof = 2 * self._n - 4
+            return self._noise_misfit(self._sum_q, dof)
         return self._sum_q / dof if dof > 0 else 1.0
 
     def _statistic(self, c: float) -> float:
         return max(self._sum_e - self._sum_q, 0.0) / (2.0 * c) if c > 0.0 else 0.0
 
+    def _model_error(self, c: float, i: int) -> float:
+        """Excess variance of state i from the disagreement of main and check filters.
+
+        The check's noise scale comes from its own innovations: a misfit confined to
+        the early data (a transient) inflates the main filter's c but not the check's.
+        """
+        check = self._check
+        if check is None or check.n < CHECK_MIN_SAMPLES:
+            return 0.0
+        c_check = c if self._noise_std is not None else check.sum_q / (2 * check.n)
+        d = float(self._main.x[i] - check.x[i])
+        excess = max(c_check * float(check.P[i, i]) - c * float(self._main.P[i, i]), 0.0)
+        return d * d - excess if d * d > CONSISTENCY_CHI2 * excess else 0.0
+
+    def _may_converge(self) -> bool:
+        if self._min_periods == 0.0:
+            return True
+        check = self._check
+        return (
+            check is not None
+            and check.n >= CHECK_MIN_SAMPLES
+            and self._span(self._main.t) >= self._min_periods * self._period()
+        )
+
     def _converged_now(self) -> bool:
-        if self._n < 3:
+        if self._n < 3 or not self._may_converge():
             return False
         c = self._scale()
-        alpha = self._x[2]
-        var = c * self._P[2, 2]
-        if not (alpha != 0.0 and var < (self._converge_rel_std * alpha) ** 2):
+        ia = self._main.i_alpha
+        alpha = float(self._main.x[ia])
+        var = c * float(self._main.P[ia, ia]) + self._model_error(c, ia)
+        if not (alpha < 0.0 and var < (self._converge_rel_std * alpha) ** 2):
             return False
-        return self._statistic(c) > detection_threshold(self._n, false_alarm=self._false_alarm)
+        return self._statistic(c) > self._threshold(self._n)
 
     def estimate(self) -> DecayFit:
         """The current estimate (cost independent of the number of samples)."""
@@ -354,19 +500,25 @@ class OnlineDecayEstimator:
                 return self._buffer_fit
             return empty_fit(METHOD, self._idle_status, len(self._buffer), self._t_last or 0.0)
         c = self._scale()
-        cov = c * self._P
-        x = self._x
+        x, P = self._main.x, self._main.P
+        ia = self._main.i_alpha
+        alpha_var = c * float(P[ia, ia]) + self._model_error(c, ia)
+        omega_var = c * float(P[ia + 1, ia + 1]) + self._model_error(c, ia + 1)
+        a1 = math.hypot(float(x[0]), float(x[1]))
+        a2 = math.hypot(float(x[2]), float(x[3])) if self._elliptic else 0.0
+        omega = float(x[ia + 1])
         return build_fit(
             method=METHOD,
-            alpha=float(x[2]),
-            alpha_std=math.sqrt(max(float(cov[2, 2]), 0.0)),
-            nutation_frequency=float(x[3]),
-            nutation_frequency_std=math.sqrt(max(float(cov[3, 3]), 0.0)),
-            amplitude=math.hypot(float(x[0]), float(x[1])),
+            alpha=float(x[ia]),
+            alpha_std=math.sqrt(max(alpha_var, 0.0)),
+            nutation_frequency=omega if a1 >= a2 else -omega,
+            nutation_frequency_std=math.sqrt(max(omega_var, 0.0)),
+            amplitude=a1 + a2,
             samples=self._n,
-            time=self._t_state,
+            time=self._main.t,
             noise_std=math.sqrt(c * self._noise_var0),
             detection_statistic=self._statistic(c),
-            detection_threshold=detection_threshold(self._n, false_alarm=self._false_alarm),
+            detection_threshold=self._threshold(self._n),
             converge_rel_std=self._converge_rel_std,
+            may_converge=self._may_converge(),
         )

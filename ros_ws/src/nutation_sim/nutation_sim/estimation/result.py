@@ -212,12 +212,21 @@ def build_fit(
     detection_statistic: float,
     detection_threshold: float,
     converge_rel_std: float,
+    may_converge: bool = True,
 ) -> DecayFit:
-    """Assemble a :class:`DecayFit`, deriving status, t_hat and its interval."""
+    """Assemble a :class:`DecayFit`, deriving status, t_hat and its interval.
+
+    ``may_converge`` False caps the status at CONVERGING (the estimator's own checks,
+    e.g. too little data to test its model, do not yet allow CONVERGED).
+    """
     detected = detection_statistic > detection_threshold
     status, converged = classify(
         alpha=alpha, alpha_std=alpha_std, detected=detected, converge_rel_std=converge_rel_std
     )
+    if converged and not may_converge:
+        converged = False
+        if status is FitStatus.CONVERGED:
+            status = FitStatus.CONVERGING
     has_decay = detected and status is not FitStatus.GROWING
     return DecayFit(
         method=method,

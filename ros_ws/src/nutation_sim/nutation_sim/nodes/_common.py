@@ -8,6 +8,7 @@ and SIGTERM, a one-line error and exit code 2 on bad parameters).
 from __future__ import annotations
 
 import math
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -20,7 +21,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -102,11 +103,23 @@ def run_node(
 ) -> int:
     """Create a node, spin it, and shut down cleanly.
 
-    rclpy's default signal handlers turn SIGINT and SIGTERM into a context shutdown,
-    which ends ``spin`` with ExternalShutdownException (or KeyboardInterrupt): both
-    are a normal exit with code 0.
+    SIGINT and SIGTERM only set a flag (a handler that raised inside a callback
+    could leave a half-written bag); the spin loop sees it within 0.1 s, then the
+    node's ``close()`` runs while the context is still valid (its last log lines
+    still reach /rosout), and the process exits with code 0. A node may also end
+    the loop itself by shutting its context down (the player at the end of a bag).
+    Bad parameters end it with a one-line error and exit code 2.
     """
-    rclpy.init(args=list(args) if args is not None else None)
+    stop: list[int] = []
+
+    def request_stop(signum: int, _frame: object) -> None:
+        stop.append(signum)
+
+    rclpy.init(
+        args=list(args) if args is not None else None,
+        signal_handler_options=rclpy.signals.SignalHandlerOptions.NO,
+    )
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     node: Node | None = None
     try:
         try:
@@ -117,17 +130,15 @@ def run_node(
         except rclpy.exceptions.ParameterException as exc:
             print(f"[ERROR] invalid parameter: {exc}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
-        try:
-            rclpy.spin(node)
-        except Exception:
-            # A signal shuts the context down while a callback is publishing; the
-            # callback then fails with "context is invalid". That is a shutdown, not
-            # an error; anything else is re-raised.
-            if node.context.ok():
-                raise
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        while not stop and node.context.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if node is not None:
             close = getattr(node, "close", None)
             if callable(close):

@@ -41,7 +41,9 @@ import numpy as np
 from geometry_msgs.msg import Vector3, WrenchStamped
 from nutation_msgs.msg import DamperState, DecayPrediction
 from nutation_msgs.srv import ApplyImpulse, PredictDecay
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock as RclpyClock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -147,6 +149,14 @@ def _declarations() -> list[_Param]:
             f("Output rate in simulation time [Hz]", 1e-3, 1e5, read_only=True),
         ),
         _Param(
+            "paused",
+            False,
+            ParameterDescriptor(
+                description="Hold simulation time (no stepping, no messages) while true; "
+                "lets a larger simulation bring every node up before time starts."
+            ),
+        ),
+        _Param(
             "time_scale",
             1.0,
             f("Simulation seconds per wall second; 0 runs as fast as possible [1]", 0.0, 1e6),
@@ -244,7 +254,12 @@ class DynamicsNode(Node):
             # then, so the output rate in simulation time is exact whatever the
             # timer's jitter. time_scale 0 ticks as often as the executor allows.
             period = self._dt if self._values["time_scale"] <= 0 else 0.5 * self._dt
-            self._timer = self.create_timer(max(min(period, 0.01), 1e-4), self._on_timer)
+            # Pacing is against the wall clock, whatever use_sim_time says.
+            self._timer = self.create_timer(
+                max(min(period, 0.01), 1e-4),
+                self._on_timer,
+                clock=RclpyClock(clock_type=ClockType.STEADY_TIME),
+            )
         self._publish_prediction()
         self.get_logger().info(
             f"{self._model} model, sigma={self._params.inertia_ratio:.4g}, "
@@ -285,7 +300,9 @@ class DynamicsNode(Node):
         candidate = dict(self._values)
         candidate.update({p.name: p.value for p in params})
         if not any(p.name in _PHYSICS_NAMES | _INITIAL_NAMES for p in params):
+            # Pacing changes take effect from now on, without a jump in time.
             self._values = candidate
+            self._anchor_pacing()
             return SetParametersResult(successful=True)
         try:
             new_params, _, new_initial = self._physics_from(candidate)
@@ -326,7 +343,15 @@ class DynamicsNode(Node):
             return time_msg(sim_time)
         return time_msg(self._epoch_start + sim_time)
 
+    def _anchor_pacing(self) -> None:
+        """Restart the wall-clock pacing at the current simulation time."""
+        scale = float(self._values["time_scale"])
+        elapsed = self._step * self._dt / scale if scale > 0.0 else 0.0
+        self._wall_start = time.monotonic() - elapsed
+
     def _on_timer(self) -> None:
+        if self._values["paused"]:
+            return
         scale = float(self._values["time_scale"])
         budget = int(self._values["max_steps_per_tick"])
         if scale > 0.0:
@@ -355,6 +380,8 @@ class DynamicsNode(Node):
         now = time_seconds(msg.clock)
         if not math.isfinite(now):
             self._count_rejected("non-finite /clock")
+            return
+        if self._values["paused"]:
             return
         if self._clock_origin is None:
             self._clock_origin = now

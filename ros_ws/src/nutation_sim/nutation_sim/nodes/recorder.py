@@ -55,6 +55,8 @@ from typing import Any
 
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -561,8 +563,15 @@ class RecorderNode(Node):
             raise
 
         interval = float(value("chunk_interval"))
-        self._flush_timer = self.create_timer(min(max(interval / 4.0, 0.01), 0.25), self._flush)
-        self._discovery_timer = self.create_timer(float(value("discovery_period")), self.discover)
+        # Discovery and flushing run on the wall clock: with use_sim_time a paused
+        # or not-yet-started /clock must not stop the recorder from subscribing.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._flush_timer = self.create_timer(
+            min(max(interval / 4.0, 0.01), 0.25), self._flush, clock=steady
+        )
+        self._discovery_timer = self.create_timer(
+            float(value("discovery_period")), self.discover, clock=steady
+        )
         what = []
         if self._explicit:
             what.append(", ".join(sorted(self._explicit)))

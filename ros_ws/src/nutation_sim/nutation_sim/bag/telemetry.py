@@ -1,0 +1,468 @@
+"""Telemetry of a recorded (or simulated) run, read back from a suite bag.
+
+* :func:`read_body_rates` -> ``(t, p, q, r)`` arrays from a DamperState or Imu topic;
+* :func:`read_damper_states` -> :class:`DamperStates`, every field of DamperState as
+  arrays;
+* :func:`read_stored_run` / :func:`require_stored_run` -> :class:`StoredRun`, the
+  parameters, model, initial state and prediction the bag was made with.
+
+Topic choice (``topic=None``): the topic whose type is
+``nutation_msgs/msg/DamperState`` (whatever its namespace), else the one whose type is
+``sensor_msgs/msg/Imu``; two candidates of the same type are ambiguous and need an
+explicit topic. A topic may be given without its leading slash.
+
+Samples are ordered by ``header.stamp`` (not by log time, which a recorder takes on
+arrival); samples repeating an earlier stamp and samples with any non-finite value
+are dropped and counted (:attr:`DamperStates.duplicates`, ``non_finite``).
+
+Every failure is a :class:`~nutation_sim.errors.BagError` subclass with a one-line
+message: :class:`TelemetryTopicError` (no such topic, or none of a usable type),
+:class:`TelemetryTypeError` (a topic of the wrong type), :class:`AmbiguousTopicError`,
+:class:`EmptyTelemetryError` (no usable sample) and :class:`RunInfoMissingError` /
+:class:`RunInfoInvalidError` for the stored run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from nutation_sim.bag.errors import BagError
+from nutation_sim.bag.reader import BagReader, TopicInfo
+from nutation_sim.bag.runinfo import read_run_info
+from nutation_sim.errors import NutationSimError
+
+__all__ = [
+    "DAMPER_STATE_TYPE",
+    "DECAY_PREDICTION_TYPE",
+    "IMU_TYPE",
+    "AmbiguousTopicError",
+    "BodyRates",
+    "DamperStates",
+    "EmptyTelemetryError",
+    "RunInfoInvalidError",
+    "RunInfoMissingError",
+    "StoredRun",
+    "TelemetryTopicError",
+    "TelemetryTypeError",
+    "find_telemetry_topic",
+    "read_body_rates",
+    "read_damper_states",
+    "read_rates",
+    "read_stored_run",
+    "require_stored_run",
+]
+
+DAMPER_STATE_TYPE = "nutation_msgs/msg/DamperState"
+IMU_TYPE = "sensor_msgs/msg/Imu"
+DECAY_PREDICTION_TYPE = "nutation_msgs/msg/DecayPrediction"
+RATE_TYPES = (DAMPER_STATE_TYPE, IMU_TYPE)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+class TelemetryTopicError(BagError):
+    """The bag has no such topic, or no topic of a type that carries telemetry."""
+
+
+class TelemetryTypeError(BagError):
+    """The topic exists but its type is not one this reader understands."""
+
+
+class AmbiguousTopicError(BagError):
+    """Several topics could be the telemetry; the caller must name one."""
+
+
+class EmptyTelemetryError(BagError):
+    """The topic has no message, or none with a finite, new stamp."""
+
+
+class RunInfoMissingError(BagError):
+    """The bag stores no run info (parameters); a parameter file is needed."""
+
+
+class RunInfoInvalidError(BagError):
+    """The stored run info exists but does not describe valid parameters."""
+
+
+# ---------------------------------------------------------------------------------
+# Topic choice
+
+
+def _topic_list(topics: Iterable[TopicInfo]) -> str:
+    listed = [f"{t.name} ({t.type})" for t in topics]
+    return ", ".join(listed) if listed else "no topics"
+
+
+def find_telemetry_topic(
+    reader: BagReader, topic: str | None = None, types: tuple[str, ...] = RATE_TYPES
+) -> TopicInfo:
+    """The telemetry topic of ``reader``: ``topic`` if given (checked), else the first
+    of ``types`` (in that order of preference) that exactly one topic has."""
+    topics = reader.topics
+    if topic is not None:
+        by_name = {t.name: t for t in topics}
+        info = by_name.get(topic) or by_name.get("/" + topic.lstrip("/"))
+        if info is None:
+            raise TelemetryTopicError(
+                f"bag {reader.path} has no topic {topic!r}; it has {_topic_list(topics)}"
+            )
+        if info.type not in types:
+            raise TelemetryTypeError(
+                f"topic {info.name} of bag {reader.path} is {info.type or 'of unknown type'}; "
+                f"expected {' or '.join(types)}"
+            )
+        return info
+    for wanted in types:
+        found = [t for t in topics if t.type == wanted]
+        if len(found) == 1:
+            return found[0]
+        if len(found) > 1:
+            raise AmbiguousTopicError(
+                f"bag {reader.path} has {len(found)} {wanted} topics "
+                f"({', '.join(t.name for t in found)}): say which with --topic"
+            )
+    raise TelemetryTopicError(
+        f"bag {reader.path} has no {' or '.join(types)} topic; it has {_topic_list(topics)}"
+    )
+
+
+# ---------------------------------------------------------------------------------
+# Decoding
+
+
+def _stamp_ns(msg: Any) -> int:
+    stamp = msg.header.stamp
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _vec(v: Any) -> tuple[float, float, float]:
+    return (float(v.x), float(v.y), float(v.z))
+
+
+def _quat(q: Any) -> tuple[float, float, float, float]:
+    return (float(q.x), float(q.y), float(q.z), float(q.w))
+
+
+_STATE_SCALARS = (
+    "p",
+    "q",
+    "r",
+    "y",
+    "y_dot",
+    "nutation_angle",
+    "spin_axis_offset",
+    "energy",
+    "angular_momentum",
+)
+_STATE_INTS = ("model", "contact", "contact_count", "status")
+# scalars, orientation (4), spin_axis, H body, external torque (3 each), integers
+_STATE_WIDTH = len(_STATE_SCALARS) + 4 + 3 * 3 + len(_STATE_INTS)
+
+
+def _state_row(msg: Any) -> list[float]:
+    row = [float(getattr(msg, name)) for name in _STATE_SCALARS]
+    row += _quat(msg.orientation)
+    row += _vec(msg.spin_axis)
+    row += _vec(msg.angular_momentum_body)
+    row += _vec(msg.external_torque)
+    row += [float(getattr(msg, name)) for name in _STATE_INTS]
+    return row
+
+
+def _imu_row(msg: Any) -> list[float]:
+    w = msg.angular_velocity
+    return [float(w.x), float(w.y), float(w.z), *_quat(msg.orientation)]
+
+
+def _state_rates_row(msg: Any) -> list[float]:
+    return [float(msg.p), float(msg.q), float(msg.r), *_quat(msg.orientation)]
+
+
+@dataclass(frozen=True)
+class _Decoded:
+    info: TopicInfo
+    t: FloatArray
+    rows: FloatArray
+    total: int
+    duplicates: int
+    non_finite: int
+
+
+def _decode(
+    path: Path | str, topic: str | None, types: tuple[str, ...], width: int, kind: str
+) -> _Decoded:
+    with BagReader(path) as reader:
+        info = find_telemetry_topic(reader, topic, types)
+        row_of: Callable[[Any], list[float]]
+        if info.type == DAMPER_STATE_TYPE:
+            row_of = _state_row if kind == "states" else _state_rates_row
+        else:
+            row_of = _imu_row
+        stamps: list[int] = []
+        rows: list[list[float]] = []
+        for message in reader.messages([info.name], raw=False):
+            stamps.append(_stamp_ns(message.data))
+            rows.append(row_of(message.data))
+    total = len(rows)
+    if total == 0:
+        raise EmptyTelemetryError(f"topic {info.name} of bag {path} holds no message")
+    data = np.asarray(rows, dtype=np.float64).reshape(total, width)
+    ns = np.asarray(stamps, dtype=np.int64)
+    finite = np.all(np.isfinite(data), axis=1)
+    non_finite = int(np.count_nonzero(~finite))
+    data, ns = data[finite], ns[finite]
+    order = np.argsort(ns, kind="stable")
+    data, ns = data[order], ns[order]
+    keep = np.ones(ns.size, dtype=bool)
+    keep[1:] = ns[1:] != ns[:-1]
+    duplicates = int(np.count_nonzero(~keep))
+    data, ns = data[keep], ns[keep]
+    if ns.size == 0:
+        raise EmptyTelemetryError(
+            f"topic {info.name} of bag {path}: none of its {total} messages has finite values"
+        )
+    t: FloatArray = ns.astype(np.float64) * 1e-9
+    return _Decoded(info, t, data, total, duplicates, non_finite)
+
+
+@dataclass(frozen=True)
+class BodyRates:
+    """Body rates and attitude from a DamperState or Imu topic, by stamp.
+
+    Attributes:
+        t: stamps [s]; p, q, r: body rates [rad/s] (the gyro's, noise included, for
+        Imu); quaternion: (N, 4) body -> inertial, scalar last [1]; topic, type: where
+        they came from; total: messages on the topic; duplicates, non_finite: samples
+        dropped.
+    """
+
+    t: FloatArray
+    p: FloatArray
+    q: FloatArray
+    r: FloatArray
+    quaternion: FloatArray
+    topic: str
+    type: str
+    total: int
+    duplicates: int
+    non_finite: int
+
+
+def read_rates(path: Path | str, topic: str | None = None) -> BodyRates:
+    """Body rates and attitude of ``topic`` (default: see the module docstring)."""
+    d = _decode(path, topic, RATE_TYPES, 7, "rates")
+    rows = d.rows
+    return BodyRates(
+        t=d.t,
+        p=rows[:, 0].copy(),
+        q=rows[:, 1].copy(),
+        r=rows[:, 2].copy(),
+        quaternion=rows[:, 3:7].copy(),
+        topic=d.info.name,
+        type=d.info.type,
+        total=d.total,
+        duplicates=d.duplicates,
+        non_finite=d.non_finite,
+    )
+
+
+def read_body_rates(
+    path: Path | str, topic: str | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(t [s], p, q, r [rad/s])`` from a DamperState or Imu topic, sorted by stamp,
+    duplicated and non-finite samples dropped (see :func:`read_rates` for the counts)."""
+    rates = read_rates(path, topic)
+    return rates.t, rates.p, rates.q, rates.r
+
+
+@dataclass(frozen=True)
+class DamperStates:
+    """Every numeric field of a DamperState topic as arrays, by stamp (N samples).
+
+    Attributes:
+        t [s]; p, q, r [rad/s]; y [m]; y_dot [m/s]; quaternion (N, 4) body->inertial;
+        spin_axis (N, 3) body x in inertial axes [1]; nutation_angle,
+        spin_axis_offset [rad]; energy [J]; angular_momentum [N m s];
+        angular_momentum_body (N, 3) [N m s]; external_torque (N, 3) [N m];
+        model, contact, contact_count, status: integers as in DamperState.
+        topic, total, duplicates, non_finite: as in :class:`BodyRates`.
+    """
+
+    t: FloatArray
+    p: FloatArray
+    q: FloatArray
+    r: FloatArray
+    y: FloatArray
+    y_dot: FloatArray
+    quaternion: FloatArray
+    spin_axis: FloatArray
+    nutation_angle: FloatArray
+    spin_axis_offset: FloatArray
+    energy: FloatArray
+    angular_momentum: FloatArray
+    angular_momentum_body: FloatArray
+    external_torque: FloatArray
+    model: IntArray
+    contact: IntArray
+    contact_count: IntArray
+    status: IntArray
+    topic: str
+    total: int
+    duplicates: int
+    non_finite: int
+    type: str = field(default=DAMPER_STATE_TYPE)
+
+    @property
+    def samples(self) -> int:
+        return int(self.t.size)
+
+
+def read_damper_states(path: Path | str, topic: str | None = None) -> DamperStates:
+    """Every DamperState of ``topic`` (default: the bag's DamperState topic)."""
+    d = _decode(path, topic, (DAMPER_STATE_TYPE,), _STATE_WIDTH, "states")
+    rows = d.rows
+    scalars = {name: rows[:, i].copy() for i, name in enumerate(_STATE_SCALARS)}
+    k = len(_STATE_SCALARS)
+    ints = {name: rows[:, k + 13 + i].astype(np.int64) for i, name in enumerate(_STATE_INTS)}
+    return DamperStates(
+        t=d.t,
+        p=scalars["p"],
+        q=scalars["q"],
+        r=scalars["r"],
+        y=scalars["y"],
+        y_dot=scalars["y_dot"],
+        quaternion=rows[:, k : k + 4].copy(),
+        spin_axis=rows[:, k + 4 : k + 7].copy(),
+        nutation_angle=scalars["nutation_angle"],
+        spin_axis_offset=scalars["spin_axis_offset"],
+        energy=scalars["energy"],
+        angular_momentum=scalars["angular_momentum"],
+        angular_momentum_body=rows[:, k + 7 : k + 10].copy(),
+        external_torque=rows[:, k + 10 : k + 13].copy(),
+        model=ints["model"],
+        contact=ints["contact"],
+        contact_count=ints["contact_count"],
+        status=ints["status"],
+        topic=d.info.name,
+        total=d.total,
+        duplicates=d.duplicates,
+        non_finite=d.non_finite,
+    )
+
+
+# ---------------------------------------------------------------------------------
+# The stored run
+
+
+@dataclass(frozen=True)
+class StoredRun:
+    """What a bag says about the run that made it.
+
+    Attributes:
+        parameters: :class:`~nutation_sim.core.DamperParameters`.
+        model: ``'paper'`` or ``'coupled'``.
+        initial: :class:`~nutation_sim.core.InitialState` (t = 0).
+        prediction: the stored ``Prediction.to_dict()`` (recomputed when the run
+            came from a DecayPrediction message).
+        raw_parameters: the stored parameter mapping as written.
+        source: ``'mcap'`` or ``'custom_data'`` (run info), or
+            ``'decay_prediction'`` (the latched topic).
+    """
+
+    parameters: Any
+    model: str
+    initial: Any
+    prediction: dict[str, Any]
+    raw_parameters: dict[str, Any]
+    source: str
+
+
+_MOUNTS = {0: "pivot", 1: "free"}
+_MODELS = {0: "paper", 1: "coupled"}
+
+
+def _from_prediction_topic(reader: BagReader) -> StoredRun | None:
+    from nutation_sim.core.analytic import predict
+    from nutation_sim.core.integrator import InitialState
+    from nutation_sim.core.params import DamperParameters
+
+    topics = [t for t in reader.topics if t.type == DECAY_PREDICTION_TYPE and t.message_count]
+    if not topics:
+        return None
+    message = next(iter(reader.messages([topics[0].name], raw=False)), None)
+    if message is None:
+        return None
+    msg = message.data
+    pm = msg.parameters
+    model = _MODELS.get(int(msg.model))
+    mount = _MOUNTS.get(int(pm.mount))
+    if model is None or mount is None:
+        raise RunInfoInvalidError(
+            f"the DecayPrediction on {topics[0].name} has model {msg.model} / mount {pm.mount}"
+        )
+    iz = float(pm.inertia_transverse_z)
+    try:
+        params = DamperParameters(
+            inertia_spin=float(pm.inertia_spin),
+            inertia_transverse=float(pm.inertia_transverse),
+            inertia_transverse_z=None if iz in (0.0, float(pm.inertia_transverse)) else iz,
+            slider_mass=float(pm.slider_mass),
+            slider_offset=float(pm.slider_offset),
+            slider_stiffness=float(pm.slider_stiffness),
+            slider_damping=float(pm.slider_damping),
+            slider_travel=float(pm.slider_travel),
+            body_mass=float(pm.body_mass) if mount == "free" else None,
+            spin_rate=float(pm.spin_rate),
+            mount=mount,  # type: ignore[arg-type]
+        )
+        r0 = float(msg.initial_r)
+        initial = InitialState(r=r0)
+        prediction = predict(params, model, r0 if r0 != 0.0 else None).to_dict()
+    except NutationSimError as exc:
+        raise RunInfoInvalidError(
+            f"the DecayPrediction on {topics[0].name} of {reader.path} holds invalid "
+            f"parameters: {exc}"
+        ) from None
+    raw: dict[str, Any] = dict(params.to_dict())
+    raw["model"] = model
+    raw["initial.r"] = r0
+    return StoredRun(params, model, initial, prediction, raw, "decay_prediction")
+
+
+def read_stored_run(path: Path | str, *, use_prediction_topic: bool = True) -> StoredRun | None:
+    """The run a bag stores: its run info, else (``use_prediction_topic``) the first
+    DecayPrediction message's parameters; None when it has neither."""
+    from nutation_sim.paramfile import parameters_from_mapping
+
+    with BagReader(path) as reader:
+        info = read_run_info(reader)
+        if info is None or not info.parameters:
+            return _from_prediction_topic(reader) if use_prediction_topic else None
+        try:
+            params, model, initial = parameters_from_mapping(info.parameters)
+        except NutationSimError as exc:
+            raise RunInfoInvalidError(
+                f"bag {path}: the stored run parameters are invalid: {exc}"
+            ) from None
+        return StoredRun(
+            params, model, initial, dict(info.prediction), dict(info.parameters), info.source
+        )
+
+
+def require_stored_run(path: Path | str, *, use_prediction_topic: bool = True) -> StoredRun:
+    """:func:`read_stored_run`, raising :class:`RunInfoMissingError` when there is none."""
+    run = read_stored_run(path, use_prediction_topic=use_prediction_topic)
+    if run is None:
+        raise RunInfoMissingError(
+            f"bag {path} stores no run parameters (no nutation_sim run info"
+            + (", no DecayPrediction message" if use_prediction_topic else "")
+            + "): give them with --params FILE"
+        )
+    return run

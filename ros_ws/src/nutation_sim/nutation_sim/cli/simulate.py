@@ -1,0 +1,198 @@
+"""``nutation-sim simulate``: run either model without ROS and record a suite bag.
+
+The bag has exactly the recorder node's layout (:mod:`nutation_sim.suitebag`):
+``/damper_state`` and ``/imu`` at every output step, ``/decay_prediction`` once at
+t = 0 with latched QoS, and the run info (parameters, model, initial state, analytic
+prediction). Impulses (``--impulse T:X,Y,Z``, body axes) reproduce the paper's spin-table
+test, which applied one at t = 1 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from nutation_sim.cli.predict import add_parameter_arguments, parameters_from_args
+from nutation_sim.core.analytic import predict
+from nutation_sim.core.integrator import simulate
+from nutation_sim.errors import ParameterError
+
+__all__ = ["SCENARIO_KEY", "parse_impulse", "register", "run"]
+
+#: custom_data key holding the scenario (duration, rate, impulses, noise) as JSON.
+SCENARIO_KEY = "nutation_sim.scenario"
+
+
+def parse_impulse(text: str) -> tuple[float, tuple[float, float, float]]:
+    """``T:X,Y,Z`` -> (T [s], (X, Y, Z) [N m s]); raises ParameterError."""
+    head, sep, tail = text.partition(":")
+    parts = tail.split(",")
+    if not sep or len(parts) != 3:
+        raise ParameterError(
+            f"--impulse {text!r}: expected T:X,Y,Z (time [s], angular impulse in body "
+            "axes [N m s]), e.g. 1.0:0,0,0.12"
+        )
+    try:
+        t = float(head)
+        values = tuple(float(v) for v in parts)
+    except ValueError:
+        raise ParameterError(f"--impulse {text!r}: not numbers (expected T:X,Y,Z)") from None
+    if not all(math.isfinite(v) for v in (t, *values)):
+        raise ParameterError(f"--impulse {text!r}: values must be finite")
+    if t < 0.0:
+        raise ParameterError(f"--impulse {text!r}: the time must be >= 0 s")
+    return t, (values[0], values[1], values[2])
+
+
+def _positive_finite(flag: str, value: float, *, allow_zero: bool = False) -> float:
+    ok = math.isfinite(value) and (value >= 0.0 if allow_zero else value > 0.0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ParameterError(f"{flag} must be finite and {bound}, got {value!r}")
+    return float(value)
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``simulate`` subcommand."""
+    parser = subparsers.add_parser(
+        "simulate",
+        help="integrate a model offline and write a bag in the suite's format",
+        description="Integrate the paper's or the coupled model (end stops, impulses) and "
+        "record /damper_state, /imu and /decay_prediction in a rosbag2 MCAP bag, with the "
+        "run's parameters and prediction stored in it.",
+    )
+    add_parameter_arguments(parser)
+    run_group = parser.add_argument_group("run")
+    run_group.add_argument("--out", type=Path, required=True, metavar="BAG", help="bag directory")
+    run_group.add_argument("--overwrite", action="store_true", help="replace an existing bag")
+    run_group.add_argument(
+        "--duration", type=float, default=10.0, metavar="S", help="simulated time [s] (10)"
+    )
+    run_group.add_argument(
+        "--rate", type=float, default=100.0, metavar="HZ", help="output rate [Hz] (100)"
+    )
+    run_group.add_argument(
+        "--impulse",
+        action="append",
+        default=[],
+        metavar="T:X,Y,Z",
+        help="angular impulse [N m s] in body axes at time T [s]; repeatable",
+    )
+    run_group.add_argument(
+        "--gyro-noise-density",
+        type=float,
+        default=0.0,
+        metavar="N",
+        help="white noise on the /imu rates [rad/s/sqrt(Hz)] (0)",
+    )
+    run_group.add_argument("--seed", type=int, default=0, help="seed of the gyro noise (0)")
+    run_group.add_argument(
+        "--namespace", default="", metavar="NS", help="topic namespace, e.g. sat1 -> /sat1/imu"
+    )
+    run_group.add_argument(
+        "--restitution",
+        type=float,
+        default=0.5,
+        metavar="E",
+        help="coefficient of restitution of the end stops (0.5)",
+    )
+    run_group.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate, write the bag and print a summary; returns the exit code."""
+    from nutation_sim.suitebag import write_trajectory_bag
+
+    params, model, initial, _ = parameters_from_args(args)
+    duration = _positive_finite("--duration", args.duration)
+    rate = _positive_finite("--rate", args.rate)
+    density = _positive_finite("--gyro-noise-density", args.gyro_noise_density, allow_zero=True)
+    if not 0.0 <= args.restitution <= 1.0:
+        raise ParameterError(f"--restitution must be in [0, 1], got {args.restitution!r}")
+    if args.seed < 0:
+        raise ParameterError(f"--seed must be >= 0, got {args.seed}")
+    impulses = [parse_impulse(text) for text in args.impulse]
+    for t_imp, _ in impulses:
+        if t_imp > duration:
+            raise ParameterError(
+                f"impulse at {t_imp:g} s is after the end of the run ({duration:g} s)"
+            )
+    r0 = initial.r if initial.r != 0.0 else None
+    prediction = predict(params, model, r0)
+    started = time.monotonic()
+    traj = simulate(
+        params,
+        model,
+        initial,
+        duration=duration,
+        rate=rate,
+        impulses=impulses,
+        restitution=args.restitution,
+    )
+    scenario = {
+        "duration": duration,
+        "rate": rate,
+        "impulses": [[t, list(v)] for t, v in impulses],
+        "gyro_noise_density": density,
+        "seed": int(args.seed),
+        "restitution": float(args.restitution),
+    }
+    bag = write_trajectory_bag(
+        args.out,
+        traj,
+        prediction,
+        initial,
+        overwrite=args.overwrite,
+        namespace=args.namespace,
+        gyro_noise_density=density,
+        rate=rate,
+        seed=int(args.seed),
+        custom_data={SCENARIO_KEY: json.dumps(scenario, sort_keys=True)},
+    )
+    elapsed = time.monotonic() - started
+    summary = {
+        "bag": str(args.out),
+        "model": model,
+        "samples": int(traj.t.size),
+        "messages": {
+            "damper_state": bag.counts.damper_state,
+            "imu": bag.counts.imu,
+            "decay_prediction": bag.counts.decay_prediction,
+        },
+        "topics": [bag.topic(n) for n in ("damper_state", "imu", "decay_prediction")],
+        "duration": duration,
+        "rate": rate,
+        "impulses": scenario["impulses"],
+        "t_hat_predicted": prediction.t_hat,
+        "t_hat_approx": prediction.t_hat_approx,
+        "contacts": int(traj.contact_count[-1]) if traj.t.size else 0,
+        "elapsed": elapsed,
+    }
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+        return 0
+    t_hat = prediction.t_hat
+    print(f"wrote {args.out}: {traj.t.size} samples ({duration:g} s at {rate:g} Hz), {model} model")
+    topics = [bag.topic(n) for n in ("damper_state", "imu", "decay_prediction")]
+    print(f"topics       {', '.join(topics)}")
+    if impulses:
+        listed = "; ".join(f"{t:g} s: ({v[0]:g}, {v[1]:g}, {v[2]:g}) N m s" for t, v in impulses)
+        print(f"impulses     {listed}")
+    print(
+        "t_hat        "
+        + ("none (the nutation does not decay)" if t_hat is None else f"{t_hat:.6g} s")
+        + " predicted"
+        + (
+            ""
+            if prediction.t_hat_approx is None
+            else f" (paper F/2: {prediction.t_hat_approx:.6g} s)"
+        )
+    )
+    print(f"end stops    {summary['contacts']} contact(s)")
+    print(f"elapsed      {elapsed:.2f} s")
+    return 0

@@ -1,0 +1,1 @@
+"""Analysis and reports: telemetry against predictions, figures, the paper's claims."""

@@ -1,0 +1,141 @@
+"""Text and Markdown renderings of a :class:`~nutation_sim.report.comparison.Comparison`."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+from nutation_sim.report.comparison import Comparison
+
+__all__ = ["comparison_markdown", "comparison_rows", "format_comparison", "write_markdown"]
+
+
+def _s(value: float | None, unit: str, spec: str = ".4g", scale: float = 1.0) -> str:
+    return "n/a" if value is None else f"{value * scale:{spec}} {unit}".rstrip()
+
+
+def _interval(c: Comparison) -> str:
+    interval = c.fit.t_hat_interval
+    if interval is None:
+        return "none"
+    lo, hi = interval
+    return f"[{lo:.4g}, {'unbounded' if hi is None else f'{hi:.4g}'}] s"
+
+
+def comparison_rows(c: Comparison) -> list[tuple[str, str, str, str]]:
+    """(quantity, measured, predicted, note) rows."""
+    other = c.other
+    rel = c.relative_error
+    rows = [
+        (
+            "t_hat (to 10 %)",
+            f"{_s(c.fit.t_hat, 's')} 95 % {_interval(c)}",
+            f"{_s(c.analytic.t_hat, 's')} ({c.model}, exact roots)",
+            ("n/a" if rel is None else f"rel. error {rel:+.2%}; ")
+            + ("inside" if c.within_interval else "outside")
+            + " the interval",
+        ),
+        (
+            "t_hat, other model",
+            "",
+            "n/a" if other is None else f"{_s(other.t_hat, 's')} ({other.model})",
+            "for reference",
+        ),
+        ("t_hat, paper's F/2", "", _s(c.analytic.t_hat_approx, "s"), "approximate formula"),
+        (
+            "alpha",
+            f"{c.fit.alpha:.5g} +- {c.fit.alpha_std:.2g} 1/s",
+            _s(
+                None if c.analytic.nutation_root is None else c.analytic.nutation_root.real,
+                "1/s",
+                ".5g",
+            ),
+            f"fit status {c.fit.status.name}",
+        ),
+        (
+            "nutation frequency",
+            _s(c.fit.nutation_frequency, "rad/s", ".5g"),
+            _s(
+                None if c.analytic.nutation_root is None else c.analytic.nutation_root.imag,
+                "rad/s",
+                ".5g",
+            ),
+            "body frame",
+        ),
+        (
+            "y_max",
+            _s(c.y_max_measured, "mm", ".4g", 1e3),
+            f"{_s(c.y_max_linear, 'mm', '.4g', 1e3)} linear; "
+            f"{_s(c.y_max_approx, 'mm', '.4g', 1e3)} paper approx",
+            f"travel +-{c.parameters.slider_travel * 1e3:.4g} mm"
+            + ("" if c.contacts is None else f"; {c.contacts} end-stop contact(s)"),
+        ),
+        (
+            "spin-axis final offset",
+            _s(c.offset_measured, "mrad", ".4g", 1e3),
+            f"{_s(c.offset_exact, 'mrad', '.4g', 1e3)} (x to H); "
+            f"{_s(c.offset_paper, 'mrad', '.4g', 1e3)} r0/(p+Omega)",
+            f"r0 = {c.r0:.4g} rad/s",
+        ),
+    ]
+    return rows
+
+
+def _header(c: Comparison) -> list[str]:
+    g = c.parameters.to_groups()
+    return [
+        f"source       {c.source or 'telemetry'} [{c.topic} {c.topic_type}]",
+        f"parameters   {c.parameters_source}: {c.model} model, sigma {g['inertia_ratio']:.4g}, "
+        f"mu {g['mass_ratio']:.4g}, omega_n/p {g['frequency_ratio']:.4g}, "
+        f"lambda {g['damping_ratio']:.4g}, p {g['spin_rate']:.4g} rad/s",
+        f"samples      {c.samples} ({c.dropped.get('duplicates', 0)} duplicate, "
+        f"{c.dropped.get('non_finite', 0)} non-finite dropped)",
+        f"decay from   {c.start:.4g} s ({c.start_source}); fit {c.fit_start:.4g} .. "
+        f"{c.fit_end:.4g} s after skipping {c.skip_transient:.3g} s of slider transient",
+    ]
+
+
+def format_comparison(c: Comparison) -> str:
+    """The plain-text report of ``compare``."""
+    lines = _header(c)
+    rows = comparison_rows(c)
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    lines.append("")
+    lines.append(f"{'quantity':<{w0}}  {'measured':<{w1}}  predicted")
+    for name, measured, predicted, note in rows:
+        lines.append(f"{name:<{w0}}  {measured:<{w1}}  {predicted}  [{note}]")
+    return "\n".join(lines)
+
+
+def comparison_markdown(
+    c: Comparison, figures: Sequence[Path] = (), relative_to: Path | None = None
+) -> str:
+    """A Markdown comparison; figure links relative to ``relative_to`` (a directory)."""
+    out = ["# Nutation decay: measured against predicted", ""]
+    out += [f"- {line.strip()}" for line in _header(c)]
+    out += ["", "| quantity | measured | predicted | note |", "|---|---|---|---|"]
+    for row in comparison_rows(c):
+        out.append("| " + " | ".join(cell.replace("|", "/") for cell in row) + " |")
+    out.append("")
+    out.append(
+        "Measured t_hat comes from a batch fit (matrix pencil + least squares, "
+        f"{c.fit.samples} samples, {c.fit_modes} mode(s)); its "
+        "interval is statistical only (95 %). Predicted values are from the "
+        "linearised equations: the exact roots, the exact linear response to the "
+        "measured state at the start of the decay, and the paper's approximations."
+    )
+    for fig in figures:
+        link = Path(os.path.relpath(fig, relative_to)) if relative_to is not None else fig
+        out += ["", f"![{fig.stem}]({link.as_posix()})"]
+    out.append("")
+    return "\n".join(out)
+
+
+def write_markdown(c: Comparison, path: Path | str, figures: Sequence[Path] = ()) -> Path:
+    """Write :func:`comparison_markdown` to ``path``."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text(comparison_markdown(c, figures, target.parent), encoding="utf-8")
+    return target

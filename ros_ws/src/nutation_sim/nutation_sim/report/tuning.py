@@ -1,0 +1,482 @@
+"""Damper tuning: the omega_n and lambda that damp fastest within the slider's travel.
+
+Given the body (sigma, Iy), the slider (mass, offset a, travel L), the spin p and the
+lateral rate r0 to be damped, :func:`tune` minimises the exact t_hat (nutation root
+of the model's linearisation) over omega_n/p and lambda subject to
+y_max(omega_n, lambda) <= L, where y_max is either
+
+* ``'linear'``: max |y(t)| of the exact linear response to r(0) = r0 (eigen-expansion
+  of the model's 4x4 matrix, sampled at 64 points per period of the fastest
+  oscillatory root, so under-estimated by at most 1 - cos(pi/64) = 0.12 %), or
+* ``'approx'``: the paper's y_max ~ r0 a (p + Omega) / (2 lambda omega_n Omega).
+
+A vectorised grid over the bounds gives the starting point (the best feasible grid
+point), then scipy's SLSQP polishes it with the constraint; the polished point is
+kept only if it is feasible and no worse.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize
+
+from nutation_sim.core.analytic import (
+    LN10,
+    characteristic_roots,
+    damping_time_grid,
+    dynamic_groups,
+    state_matrices,
+)
+from nutation_sim.core.params import DamperParameters
+from nutation_sim.errors import ParameterError
+
+__all__ = [
+    "AMPLITUDE_METHODS",
+    "OBJECTIVES",
+    "TuneResult",
+    "slowest_time_grid",
+    "tune",
+    "y_max_approx_grid",
+    "y_max_linear_grid",
+]
+
+FloatArray = NDArray[np.float64]
+AMPLITUDE_METHODS = ("linear", "approx")
+OBJECTIVES = ("slowest", "nutation")
+_POINTS_PER_PERIOD = 64
+_BLOCK = 256
+_MAX_BLOCKS = 400
+
+
+def slowest_time_grid(
+    spin_rate: ArrayLike,
+    inertia_ratio: ArrayLike,
+    mass_ratio: ArrayLike,
+    frequency_ratio: ArrayLike,
+    damping_ratio: ArrayLike,
+    *,
+    model: str = "paper",
+    iz_ratio: float = 1.0,
+) -> FloatArray:
+    """ln(10) / (the smallest |Re s| of all four roots) [s]; inf if any root does not decay.
+
+    The time by which every mode, whatever it is called, has decayed to 10 %. Where
+    the slider and nutation modes are strongly coupled (near the optimum, at large
+    mu) the root nearest i Omega need not be the slowest one, and a t_hat from it
+    would promise a faster decay of q and r than the system delivers.
+    """
+    if model == "paper":
+        roots = characteristic_roots(
+            spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio
+        )
+    else:
+        A = state_matrices(
+            spin_rate,
+            inertia_ratio,
+            mass_ratio,
+            frequency_ratio,
+            damping_ratio,
+            model=model,
+            iz_ratio=iz_ratio,
+        )
+        roots = np.asarray(np.linalg.eigvals(A), dtype=np.complex128)
+    slowest = np.min(-roots.real, axis=-1)
+    with np.errstate(divide="ignore"):
+        out: FloatArray = np.where(slowest > 0.0, LN10 / slowest, np.inf)
+    return out
+
+
+def y_max_approx_grid(
+    spin_rate: ArrayLike,
+    inertia_ratio: ArrayLike,
+    frequency_ratio: ArrayLike,
+    damping_ratio: ArrayLike,
+    *,
+    slider_offset: float,
+    initial_r: float,
+) -> FloatArray:
+    """The paper's y_max ~ r0 a (p + Omega)/(2 lambda omega_n Omega) [m], broadcast."""
+    p, sigma, f, lam = np.broadcast_arrays(
+        *(
+            np.asarray(v, dtype=float)
+            for v in (spin_rate, inertia_ratio, frequency_ratio, damping_ratio)
+        )
+    )
+    omega = p * (sigma - 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out: FloatArray = abs(initial_r) * slider_offset * (p + omega) / (2.0 * lam * f * p * omega)
+    return np.where(lam * omega > 0, out, np.inf)
+
+
+def y_max_linear_grid(
+    spin_rate: ArrayLike,
+    inertia_ratio: ArrayLike,
+    mass_ratio: ArrayLike,
+    frequency_ratio: ArrayLike,
+    damping_ratio: ArrayLike,
+    *,
+    slider_offset: float,
+    initial_r: float,
+    model: str = "paper",
+    iz_ratio: float = 1.0,
+    chunk: int = 2048,
+) -> FloatArray:
+    """max_t |y(t)| [m] of the exact linear response to r(0) = r0, broadcast over groups.
+
+    inf where a root does not decay (the slider then runs to its stop). Each point's
+    response is sampled until a bound on the remaining response (sum of |residue|
+    exp(Re s t)) falls below the maximum found.
+    """
+    arrays = np.broadcast_arrays(
+        *(
+            np.asarray(v, dtype=float)
+            for v in (spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio)
+        )
+    )
+    shape = arrays[0].shape
+    flat = [a.reshape(-1) for a in arrays]
+    out = np.empty(flat[0].size)
+    for lo in range(0, out.size, chunk):
+        hi = min(lo + chunk, out.size)
+        out[lo:hi] = _y_max_chunk(
+            *(a[lo:hi] for a in flat),
+            a=slider_offset,
+            r0=abs(initial_r),
+            model=model,
+            iz_ratio=iz_ratio,
+        )
+    result: FloatArray = out.reshape(shape)
+    return result
+
+
+def _y_max_chunk(
+    p: FloatArray,
+    sigma: FloatArray,
+    mu: FloatArray,
+    f: FloatArray,
+    lam: FloatArray,
+    *,
+    a: float,
+    r0: float,
+    model: str,
+    iz_ratio: float,
+) -> FloatArray:
+    A = state_matrices(p, sigma, mu, f, lam, model=model, iz_ratio=iz_ratio)
+    values, vectors = np.linalg.eig(A)
+    n = p.size
+    result = np.full(n, np.inf)
+    stable = np.all(values.real < 0.0, axis=1)
+    x0 = np.zeros((n, 4, 1), dtype=complex)
+    x0[:, 1, 0] = r0
+    with np.errstate(all="ignore"):
+        coeff = np.linalg.solve(vectors, x0)[..., 0]
+    d = vectors[:, 2, :] * coeff * a  # residues of y = a eta
+    good = stable & np.all(np.isfinite(d), axis=1) & (np.abs(d).sum(axis=1) < 1e6 * a * (r0 + 1))
+    freq = np.max(np.abs(values.imag), axis=1)
+    fastest = np.max(np.abs(values), axis=1)
+    period = 2.0 * np.pi / np.maximum(np.maximum(freq, 0.05 * fastest), 1e-12)
+    dt = period / _POINTS_PER_PERIOD
+    best = np.zeros(n)
+    active = good.copy()
+    steps = np.arange(_BLOCK)
+    start = np.zeros(n)
+    for _ in range(_MAX_BLOCKS):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        t = start[idx, None] + dt[idx, None] * steps[None, :]
+        y = np.einsum("gk,gtk->gt", d[idx], np.exp(values[idx, None, :] * t[:, :, None])).real
+        best[idx] = np.maximum(best[idx], np.max(np.abs(y), axis=1))
+        start[idx] = t[:, -1] + dt[idx]
+        bound = np.sum(np.abs(d[idx]) * np.exp(values[idx].real * start[idx, None]), axis=1)
+        active[idx] = bound > best[idx]
+    result[good] = best[good]
+    # Points whose eigenvectors are (nearly) defective: step the matrix exponential
+    # until the slowest root has decayed by e^-12.
+    bad = np.flatnonzero(stable & ~good)
+    if bad.size:
+        from scipy.linalg import expm
+
+        for i in bad:
+            step = float(dt[i])
+            slowest = float(np.min(-values[i].real))
+            count = min(int(12.0 / (slowest * step)) + 1, 200_000)
+            phi = expm(A[i] * step)
+            x = np.array([0.0, r0, 0.0, 0.0])
+            peak = 0.0
+            for _ in range(count):
+                x = phi @ x
+                peak = max(peak, abs(float(x[2])))
+            result[i] = peak * a
+    return result
+
+
+@dataclass(frozen=True)
+class TunePoint:
+    """One (omega_n/p, lambda) design: its objective time, t_hat and y_max."""
+
+    frequency_ratio: float
+    damping_ratio: float
+    objective: float
+    t_hat: float
+    slowest: float
+    y_max: float
+
+    def to_dict(self, spin_rate: float) -> dict[str, float | None]:
+        def num(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+
+        return {
+            "frequency_ratio": self.frequency_ratio,
+            "omega_n": self.frequency_ratio * spin_rate,
+            "damping_ratio": self.damping_ratio,
+            "objective": num(self.objective),
+            "t_hat": num(self.t_hat),
+            "t_hat_slowest_root": num(self.slowest),
+            "y_max": num(self.y_max),
+        }
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The tuned damper.
+
+    Attributes:
+        optimum: the constrained optimum; unconstrained: the optimum ignoring the
+        travel; travel: L [m]; limit: the y_max allowed [m] (L times 1 - margin);
+        amplitude: 'linear' or 'approx'; objective: 'slowest' or 'nutation'; active:
+        the travel constraint binds; parameters: the tuned DamperParameters (K, c
+        set); model; initial_r [rad/s]; grid: the initial grid; method: how the
+        optimum was found.
+    """
+
+    optimum: TunePoint
+    unconstrained: TunePoint
+    travel: float
+    limit: float
+    amplitude: str
+    objective: str
+    active: bool
+    parameters: DamperParameters
+    model: str
+    initial_r: float
+    grid: tuple[int, int]
+    bounds: tuple[tuple[float, float], tuple[float, float]]
+    method: str
+    feasible_points: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        p = self.parameters.spin_rate
+        return {
+            "model": self.model,
+            "objective": self.objective,
+            "amplitude": self.amplitude,
+            "initial_r": self.initial_r,
+            "travel": self.travel,
+            "y_max_limit": self.limit,
+            "optimum": {
+                **self.optimum.to_dict(p),
+                "slider_stiffness": self.parameters.slider_stiffness,
+                "slider_damping": self.parameters.slider_damping,
+            },
+            "unconstrained": self.unconstrained.to_dict(p),
+            "constraint_active": self.active,
+            "travel_used": self.optimum.y_max / self.travel if self.travel else None,
+            "grid": list(self.grid),
+            "feasible_grid_points": self.feasible_points,
+            "bounds": {
+                "frequency_ratio": list(self.bounds[0]),
+                "damping_ratio": list(self.bounds[1]),
+            },
+            "method": self.method,
+            "parameters": self.parameters.to_dict(),
+            "groups": self.parameters.to_groups(),
+        }
+
+
+def tune(
+    base: DamperParameters,
+    model: str,
+    initial_r: float,
+    *,
+    amplitude: str = "linear",
+    objective: str = "slowest",
+    frequency_bounds: tuple[float, float] = (1.0, 2.0),
+    damping_bounds: tuple[float, float] = (0.02, 2.0),
+    margin: float = 0.0,
+    grid: tuple[int, int] = (61, 61),
+    zooms: int = 3,
+) -> TuneResult:
+    """Minimise the damping time over (omega_n/p, lambda) with y_max <= L (1 - margin).
+
+    ``objective``: 'slowest' (default) minimises ln(10)/|Re| of the slowest root of
+    all four, 'nutation' the t_hat of the root nearest i Omega (what ``predict``
+    reports; see :func:`slowest_time_grid` for why it can mislead an optimiser).
+    ``base`` supplies everything but K and c (its own K and c are ignored).
+    Raises ParameterError when no grid point is stable and within the travel.
+    """
+    if amplitude not in AMPLITUDE_METHODS:
+        raise ParameterError(f"amplitude must be one of {AMPLITUDE_METHODS}, got {amplitude!r}")
+    if objective not in OBJECTIVES:
+        raise ParameterError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+    if not (math.isfinite(initial_r) and initial_r != 0.0):
+        raise ParameterError("tuning needs the lateral rate to damp: give --initial-r R0 [rad/s]")
+    if not 0.0 <= margin < 1.0:
+        raise ParameterError(f"margin must be in [0, 1), got {margin!r}")
+    for name, (lo, hi) in (
+        ("frequency ratio", frequency_bounds),
+        ("damping ratio", damping_bounds),
+    ):
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
+            raise ParameterError(f"{name} bounds must satisfy 0 < LO < HI, got {lo!r}:{hi!r}")
+    if min(grid) < 3:
+        raise ParameterError(f"the grid needs at least 3 x 3 points, got {grid}")
+    base.check_for_model(model)
+    g = dynamic_groups(base, model)
+    p, sigma, mu, kappa, a = g.spin_rate, g.inertia_ratio, g.mass_ratio, g.iz_ratio, g.slider_offset
+    travel = base.slider_travel
+    limit = travel * (1.0 - margin)
+    r0 = abs(float(initial_r))
+
+    def t_hat_of(f: ArrayLike, lam: ArrayLike) -> FloatArray:
+        return damping_time_grid(p, sigma, mu, f, lam, model=model, iz_ratio=kappa)
+
+    def slowest_of(f: ArrayLike, lam: ArrayLike) -> FloatArray:
+        return slowest_time_grid(p, sigma, mu, f, lam, model=model, iz_ratio=kappa)
+
+    def objective_of(f: ArrayLike, lam: ArrayLike) -> FloatArray:
+        return slowest_of(f, lam) if objective == "slowest" else t_hat_of(f, lam)
+
+    def y_max_of(f: ArrayLike, lam: ArrayLike) -> FloatArray:
+        if amplitude == "approx":
+            return y_max_approx_grid(p, sigma, f, lam, slider_offset=a, initial_r=r0)
+        return y_max_linear_grid(
+            p, sigma, mu, f, lam, slider_offset=a, initial_r=r0, model=model, iz_ratio=kappa
+        )
+
+    def point(f: float, lam: float) -> TunePoint:
+        return TunePoint(
+            f,
+            lam,
+            float(objective_of(f, lam)),
+            float(t_hat_of(f, lam)),
+            float(slowest_of(f, lam)),
+            float(y_max_of(f, lam)),
+        )
+
+    def best_on(
+        fs: FloatArray, ls: FloatArray, constrained: bool
+    ) -> tuple[TunePoint | None, int, float]:
+        F, L = np.meshgrid(fs, ls, indexing="ij")
+        T = objective_of(F, L)
+        ok = np.isfinite(T)
+        smallest = math.inf
+        if constrained:
+            Y = y_max_of(F, L)
+            if ok.any():
+                smallest = float(np.min(Y[ok]))
+            ok &= limit >= Y
+        if not ok.any():
+            return None, 0, smallest
+        i, j = np.unravel_index(int(np.argmin(np.where(ok, T, np.inf))), T.shape)
+        return point(float(fs[i]), float(ls[j])), int(np.count_nonzero(ok)), smallest
+
+    def search(constrained: bool) -> tuple[TunePoint | None, int, float]:
+        # A geometric grid over the bounds, then zoomed grids around the best point
+        # (robust to the kinks where roots cross), all vectorised.
+        fs = np.geomspace(*frequency_bounds, grid[0])
+        ls = np.geomspace(*damping_bounds, grid[1])
+        best, count, smallest = best_on(fs, ls, constrained)
+        if best is None:
+            return None, 0, smallest
+        step_f = math.log(fs[1] / fs[0])
+        step_l = math.log(ls[1] / ls[0])
+        for _ in range(zooms):
+            f_lo = max(frequency_bounds[0], best.frequency_ratio * math.exp(-2 * step_f))
+            f_hi = min(frequency_bounds[1], best.frequency_ratio * math.exp(2 * step_f))
+            l_lo = max(damping_bounds[0], best.damping_ratio * math.exp(-2 * step_l))
+            l_hi = min(damping_bounds[1], best.damping_ratio * math.exp(2 * step_l))
+            zf, zl = np.geomspace(f_lo, f_hi, 21), np.geomspace(l_lo, l_hi, 21)
+            candidate, _, _ = best_on(zf, zl, constrained)
+            if candidate is not None and candidate.objective <= best.objective:
+                best = candidate
+            step_f, step_l = math.log(zf[1] / zf[0]), math.log(zl[1] / zl[0])
+        return best, count, smallest
+
+    free, _, _ = search(False)
+    if free is None:
+        raise ParameterError(
+            "no stable design within the bounds (omega_n/p "
+            f"{frequency_bounds[0]:g}..{frequency_bounds[1]:g}, lambda "
+            f"{damping_bounds[0]:g}..{damping_bounds[1]:g})"
+        )
+    grid_best, n_feasible, smallest = search(True)
+    if grid_best is None:
+        raise ParameterError(
+            f"no design within the bounds keeps y_max ({amplitude}) within "
+            f"{limit * 1e3:.4g} mm for r0 = {r0:g} rad/s: the smallest on the grid is "
+            f"{smallest * 1e3:.4g} mm; allow more travel, a larger lambda or a smaller r0"
+        )
+    best, method = grid_best, "grid + zoom"
+    if grid_best.y_max >= 0.98 * limit:
+        # On the constraint: polish with SLSQP (log coordinates), keep if better.
+        scale = grid_best.objective
+
+        def fun(z: np.ndarray) -> float:
+            value = float(objective_of(math.exp(z[0]), math.exp(z[1])))
+            return value / scale if math.isfinite(value) else 1e6
+
+        def slack(z: np.ndarray) -> float:
+            value = float(y_max_of(math.exp(z[0]), math.exp(z[1])))
+            return (limit - value) / limit if math.isfinite(value) else -1e6
+
+        bounds = [
+            (math.log(frequency_bounds[0]), math.log(frequency_bounds[1])),
+            (math.log(damping_bounds[0]), math.log(damping_bounds[1])),
+        ]
+        try:
+            res = minimize(
+                fun,
+                np.log([grid_best.frequency_ratio, grid_best.damping_ratio]),
+                method="SLSQP",
+                bounds=bounds,
+                constraints=[{"type": "ineq", "fun": slack}],
+                options={"ftol": 1e-12, "maxiter": 100, "eps": 1e-7},
+            )
+            c = point(math.exp(float(res.x[0])), math.exp(float(res.x[1])))
+            if (
+                math.isfinite(c.objective)
+                and c.y_max <= limit * (1.0 + 1e-9)
+                and c.objective < best.objective
+            ):
+                best, method = c, "grid + zoom + SLSQP"
+        except (ValueError, ArithmeticError):
+            pass
+    active = free.y_max > limit and best.y_max >= limit * (1.0 - 1e-2)
+    m_eff = base.effective_slider_mass
+    omega_n = best.frequency_ratio * p
+    k = m_eff * omega_n**2
+    c_damp = 2.0 * best.damping_ratio * math.sqrt(k * m_eff)
+    tuned = base.replace(slider_stiffness=k, slider_damping=c_damp)
+    return TuneResult(
+        optimum=best,
+        unconstrained=free,
+        travel=travel,
+        limit=limit,
+        amplitude=amplitude,
+        objective=objective,
+        active=bool(active),
+        parameters=tuned,
+        model=model,
+        initial_r=r0,
+        grid=(int(grid[0]), int(grid[1])),
+        bounds=(frequency_bounds, damping_bounds),
+        method=method,
+        feasible_points=n_feasible,
+    )

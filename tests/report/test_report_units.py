@@ -1,0 +1,128 @@
+"""Unit checks of the report package: impulse detection, transient, responses, tuning."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nutation_sim.core import (
+    DamperParameters,
+    InitialState,
+    damping_time_grid,
+    linear_response,
+    predict,
+    simulate,
+)
+from nutation_sim.core.analytic import dynamic_groups
+from nutation_sim.paramfile import load_parameters
+from nutation_sim.report.comparison import (
+    Telemetry,
+    compare_telemetry,
+    detect_impulses,
+    linear_state_response,
+    transient_skip,
+)
+from nutation_sim.report.tuning import slowest_time_grid, tune, y_max_linear_grid
+
+SPIN_TABLE = (
+    Path(__file__).resolve().parents[2]
+    / "ros_ws"
+    / "src"
+    / "nutation_sim"
+    / "config"
+    / "spin_table.yaml"
+)
+
+
+@pytest.fixture(scope="module")
+def table() -> DamperParameters:
+    return load_parameters(SPIN_TABLE)[0]
+
+
+def _telemetry(tr: object) -> Telemetry:
+    return Telemetry(
+        t=tr.t,  # type: ignore[attr-defined]
+        p=tr.p,  # type: ignore[attr-defined]
+        q=tr.q,  # type: ignore[attr-defined]
+        r=tr.r,  # type: ignore[attr-defined]
+        quaternion=tr.quaternion,  # type: ignore[attr-defined]
+        y=tr.y,  # type: ignore[attr-defined]
+        y_dot=tr.y_dot,  # type: ignore[attr-defined]
+        contact_count=tr.contact_count,  # type: ignore[attr-defined]
+    )
+
+
+def test_detect_impulses(table: DamperParameters) -> None:
+    impulses = [(1.0, (0.0, 0.0, 0.12)), (4.5, (0.0, 0.05, 0.0))]
+    tr = simulate(table, "paper", InitialState(), duration=8.0, rate=100.0, impulses=impulses)
+    assert detect_impulses(tr.t, tr.p, tr.q, tr.r) == pytest.approx([1.0, 4.5])
+    free = simulate(table, "paper", InitialState(r=0.3), duration=8.0, rate=100.0)
+    assert detect_impulses(free.t, free.p, free.q, free.r) == []
+
+
+def test_transient_skip(table: DamperParameters) -> None:
+    pred = predict(table, "paper")
+    slow = min(-z.real for z in pred.roots if abs(z.imag) < 1e-9)
+    expected = 3 * math.log(10) / (slow + pred.nutation_root.real)  # type: ignore[union-attr]
+    assert transient_skip(pred) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("model", ["paper", "coupled"])
+def test_linear_state_response_matches_core(table: DamperParameters, model: str) -> None:
+    t = np.linspace(0.0, 5.0, 501)
+    ours = linear_state_response(table, model, np.array([0.0, 0.3, 0.0, 0.0]), t)
+    core = linear_response(table, t, 0.3, model)
+    assert np.max(np.abs(ours[:, 1] - core.r)) < 1e-12
+    assert np.max(np.abs(ours[:, 2] - core.y)) < 1e-12
+
+
+@pytest.mark.parametrize("model", ["paper", "coupled"])
+def test_compare_telemetry_two_mode_fit(table: DamperParameters, model: str) -> None:
+    tr = simulate(table, model, InitialState(r=0.01), duration=10.0, rate=100.0)
+    c = compare_telemetry(_telemetry(tr), table, model)
+    assert c.start == 0.0 and c.start_source == "first sample"
+    assert abs(c.relative_error) < 1e-4  # type: ignore[arg-type]
+    one = compare_telemetry(_telemetry(tr), table, model, modes=1)
+    assert abs(one.relative_error) < 1e-4  # type: ignore[arg-type]
+    json.dumps(c.to_dict(), allow_nan=False)
+
+
+def test_y_max_linear_grid(table: DamperParameters) -> None:
+    for model in ("paper", "coupled"):
+        g = dynamic_groups(table, model)
+        grid = y_max_linear_grid(
+            g.spin_rate,
+            g.inertia_ratio,
+            g.mass_ratio,
+            np.array([g.frequency_ratio, 0.9]),
+            g.damping_ratio,
+            slider_offset=g.slider_offset,
+            initial_r=0.3,
+            model=model,
+        )
+        t = np.linspace(0.0, 20.0, 400001)
+        exact = float(np.max(np.abs(linear_response(table, t, 0.3, model).y)))
+        assert grid[0] == pytest.approx(exact, rel=2e-3)
+        assert math.isinf(grid[1])  # omega_n < p: unstable
+
+
+def test_slowest_root_time_bounds_t_hat() -> None:
+    f, lam = np.meshgrid(np.linspace(1.0, 1.5, 40), np.linspace(0.05, 1.5, 40))
+    args = (18.85, 1.2, 1.35e-2, f, lam)
+    slow = slowest_time_grid(*args)
+    t_hat = damping_time_grid(*args)
+    both = np.isfinite(t_hat)
+    assert np.all(slow[both] >= t_hat[both] * (1 - 1e-12))
+    assert np.any(slow[both] > 1.2 * t_hat[both])  # the two differ near the optimum
+
+
+def test_tune_grid_and_errors(table: DamperParameters) -> None:
+    result = tune(table.replace(slider_travel=0.01), "coupled", 0.3)
+    assert result.active and result.optimum.y_max <= 0.01 * (1 + 1e-9)
+    assert result.parameters.frequency_ratio == pytest.approx(result.optimum.frequency_ratio)
+    with pytest.raises(Exception, match="no design"):
+        tune(table.replace(slider_travel=1e-5), "paper", 0.3)
