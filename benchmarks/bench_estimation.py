@@ -4,7 +4,13 @@ Measures, on synthetic z = A exp((alpha + i Omega) t) + complex white noise:
 
 - statistical efficiency CRB(alpha) / MSE(alpha) of the online EKF and of the batch
   fit (pencil + least squares), over Monte-Carlo runs for several per-sample SNRs
-  (A^2 / E|w|^2) and record lengths, on the same noise for both;
+  (A^2 / E|w|^2) and record lengths, on the same noise for both. Both fit the elliptic
+  nutation (two counter-rotating phasors with a common pole); CRB is the circular
+  bound (the signal is circular), and ``ell/circ`` the bound of the elliptic model
+  over it, the best efficiency a fit of that model can reach;
+- the same on an elliptic signal, A exp((alpha + i Omega) t) + 0.3 A
+  exp((alpha - i Omega) t) (the paper model's slider makes the nutation elliptic),
+  against the elliptic bound;
 - the coverage of their reported 95 % t_hat intervals;
 - the time to the first converged estimate (alpha_std / |alpha| < 0.1) in nutation
   periods;
@@ -40,6 +46,7 @@ sys.path.insert(0, str(REPO / "ros_ws" / "src" / "nutation_sim"))
 from nutation_sim.estimation import (  # noqa: E402
     OnlineDecayEstimator,
     crb_alpha,
+    crb_alpha_elliptic,
     fit_decay,
 )
 
@@ -48,11 +55,16 @@ LN10 = math.log(10.0)
 PERIOD = 2.0 * math.pi / OMEGA
 
 
-def _signal(rng: np.random.Generator, snr_db: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _signal(
+    rng: np.random.Generator, snr_db: float, n: int, ratio: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     t = np.arange(n) / RATE
     noise_var = AMPLITUDE**2 / 10 ** (snr_db / 10)
     sg = math.sqrt(noise_var / 2)
     z = AMPLITUDE * np.exp(1j * rng.uniform(0, 2 * math.pi) + (ALPHA + 1j * OMEGA) * t)
+    if ratio:
+        phase = rng.uniform(0, 2 * math.pi)
+        z = z + ratio * AMPLITUDE * np.exp(1j * phase + (ALPHA - 1j * OMEGA) * t)
     return t, z + sg * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
 
 
@@ -64,17 +76,31 @@ def _covers(interval: tuple[float, float | None] | None) -> bool:
     return lo <= t_true and (hi is None or t_true <= hi)
 
 
-def efficiency(snr_db: float, duration: float, runs: int, seed: int) -> dict[str, Any]:
+def efficiency(
+    snr_db: float, duration: float, runs: int, seed: int, ratio: float = 0.0
+) -> dict[str, Any]:
     rng = np.random.default_rng(seed)
     n = round(duration * RATE)
     noise_var = AMPLITUDE**2 / 10 ** (snr_db / 10)
-    bound = crb_alpha(amplitude=AMPLITUDE, alpha=ALPHA, noise_var=noise_var, dt=1 / RATE, samples=n)
+    circular = crb_alpha(
+        amplitude=AMPLITUDE, alpha=ALPHA, noise_var=noise_var, dt=1 / RATE, samples=n
+    )
+    # The phases of the two phasors barely matter; the bound is taken at 0 and 0.
+    elliptic = crb_alpha_elliptic(
+        np.arange(n) / RATE,
+        amplitude=AMPLITUDE,
+        alpha=ALPHA,
+        omega=OMEGA,
+        noise_var=noise_var,
+        counter_amplitude=ratio * AMPLITUDE,
+    )
+    bound = circular if ratio == 0.0 else elliptic
     est: dict[str, list[float]] = {"ekf": [], "batch": []}
     std: dict[str, list[float]] = {"ekf": [], "batch": []}
     cover = {"ekf": 0, "batch": 0}
     first: list[float] = []
     for _ in range(runs):
-        t, z = _signal(rng, snr_db, n)
+        t, z = _signal(rng, snr_db, n, ratio)
         ekf = OnlineDecayEstimator()
         for ti, qi, ri in zip(t.tolist(), z.real.tolist(), z.imag.tolist(), strict=True):
             ekf.update(ti, qi, ri)
@@ -85,6 +111,9 @@ def efficiency(snr_db: float, duration: float, runs: int, seed: int) -> dict[str
             cover[name] += _covers(fit.t_hat_interval)
         first.append(math.nan if ekf.first_converged is None else ekf.first_converged[0] / PERIOD)
     row: dict[str, Any] = {
+        "counter_ratio": ratio,
+        "bound": "circular" if ratio == 0.0 else "elliptic",
+        "elliptic_over_circular_crb": elliptic / circular,
         "snr_db": snr_db,
         "duration_s": duration,
         "time_constants": duration * -ALPHA,
@@ -148,14 +177,18 @@ def main() -> int:
     args = parser.parse_args()
     if args.quick:
         snrs, durations, runs, histories = [10.0, 30.0], [2.0, 5.0], args.runs or 50, [250, 1000]
+        ellipse_snrs = [20.0]
     else:
         snrs, durations, runs = [0.0, 10.0, 20.0, 30.0], [2.0, 5.0, 10.0], args.runs or 200
         histories = [250, 1000, 4000, 16000]
+        ellipse_snrs = [10.0, 20.0, 30.0]
     t0 = time.perf_counter()
     rows = []
     for i, snr in enumerate(snrs):
         for j, duration in enumerate(durations):
             rows.append(efficiency(snr, duration, runs, args.seed + 100 * i + j))
+    for i, snr in enumerate(ellipse_snrs):
+        rows.append(efficiency(snr, 5.0, runs, args.seed + 5000 + i, ratio=0.3))
     costs = cost(histories, args.seed + 999)
     result = {
         "benchmark": "estimation",
@@ -177,18 +210,20 @@ def main() -> int:
 
     print(f"alpha = {ALPHA} 1/s, Omega = {OMEGA} rad/s, {RATE:g} Hz, {runs} runs per case")
     print(
-        f"{'SNR dB':>6} {'T s':>5} {'N':>5} | {'EKF eff':>7} {'cov':>5} {'conv T_nut':>10} | "
-        f"{'batch eff':>9} {'cov':>5} | {'MC +-':>5}"
+        f"{'b2/b1':>5} {'SNR dB':>6} {'T s':>5} {'N':>5} {'ell/circ':>8} | {'EKF eff':>7} "
+        f"{'cov':>5} {'conv T_nut':>10} | {'batch eff':>9} {'cov':>5} | {'MC +-':>5}"
     )
     for row in rows:
         e, b = row["ekf"], row["batch"]
         conv = e["first_converged_periods_median"]
         conv_s = "never" if conv is None else f"{conv:.2f}"
         print(
-            f"{row['snr_db']:6.0f} {row['duration_s']:5.0f} {row['samples']:5d} | "
+            f"{row['counter_ratio']:5.1f} {row['snr_db']:6.0f} {row['duration_s']:5.0f} "
+            f"{row['samples']:5d} {row['elliptic_over_circular_crb']:8.2f} | "
             f"{e['efficiency']:7.2f} {e['coverage_95']:5.2f} {conv_s:>10} | "
             f"{b['efficiency']:9.2f} {b['coverage_95']:5.2f} | {e['efficiency_mc_std']:5.2f}"
         )
+    print("efficiency = CRB / MSE: circular CRB for b2/b1 = 0, elliptic CRB otherwise")
     print(f"online update + estimate: {costs['ekf_update_and_estimate_s'] * 1e6:.1f} us/sample")
     for c in costs["batch_refit"]:
         print(

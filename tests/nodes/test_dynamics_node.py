@@ -249,3 +249,28 @@ def test_node_defaults_equal_spin_table_config(ros: RosHarness, repo_root) -> No
     for name, value in config.items():
         if node.has_parameter(name) and not name.startswith("initial."):
             assert node.get_parameter(name).value == pytest.approx(value), name
+
+
+def test_scheduled_impulse_lands_exactly_at_its_time(ros: RosHarness) -> None:
+    node = make_dynamics(ros, time_scale=4.0, clock_mode="publish", paused=True)
+    probe = ros.node("probe")
+    impulse = probe.create_client(ApplyImpulse, "apply_impulse")
+    states = Collector(ros, probe, DamperState, "damper_state", 1000)
+    ros.wait_matched(states.sub)
+    iy = node.get_parameter("inertia.transverse").value
+    req = ApplyImpulse.Request(time=0.5)
+    req.impulse.z = 0.02  # [N m s]
+    reply = ros.call(impulse, req)
+    assert reply.success and reply.time == pytest.approx(0.5), reply.message
+    assert not states.messages, "a paused node published"
+    assert node.set_parameters([Parameter("paused", value=False)])[0].successful
+    ros.spin_until(
+        lambda: any(time_seconds(m.header.stamp) > 0.6 for m in states.messages),
+        what="states past t = 0.6 s",
+    )
+    before = [m for m in states.messages if time_seconds(m.header.stamp) < 0.5 - 1e-9]
+    at = [m for m in states.messages if abs(time_seconds(m.header.stamp) - 0.5) < 1e-9]
+    assert before and at
+    assert all(m.r == 0.0 and m.q == 0.0 for m in before)
+    # Applied at exactly t = 0.5 s: the state stamped 0.5 s carries the jump.
+    assert at[0].r == pytest.approx(0.02 / iy, rel=1e-6)

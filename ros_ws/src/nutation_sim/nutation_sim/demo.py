@@ -183,18 +183,19 @@ def run_suite(
             timeout,
         )
         call(reset, Trigger.Request())
+        # Like the paper's test: the impulse lands at exactly t = impulse_time.
+        req = ApplyImpulse.Request()
+        req.impulse.z = impulse_z
+        req.time = impulse_time
+        reply = call(impulse, req)
+        if not reply.success:
+            raise DemoError(f"the impulse was refused: {reply.message}")
         unpause = SetParameters.Request(
             parameters=[Parameter("paused", value=False).to_parameter_msg()]
         )
         reply = call(set_parameters, unpause)
         if not reply.results[0].successful:
             raise DemoError(f"could not start the dynamics: {reply.results[0].reason}")
-        spin_until(f"t = {impulse_time} s", lambda: seen["t"] >= impulse_time, timeout)
-        req = ApplyImpulse.Request()
-        req.impulse.z = impulse_z
-        reply = call(impulse, req)
-        if not reply.success:
-            raise DemoError(f"the impulse was refused: {reply.message}")
         wall = duration / time_scale if time_scale > 0 else duration
         spin_until(f"t = {duration} s", lambda: seen["t"] >= duration, timeout + 2 * wall)
         # Let the estimator publish once more at the final time.

@@ -16,10 +16,12 @@ extra states cost a few per cent of information once the record spans a nutation
 period, more below). Cost per sample is constant (a few 6x6 products).
 
 Start-up: the samples are buffered and fitted in batch (pencil + least squares,
-``batch.solve``) when the buffer holds ``init_samples``, then at every doubling, until
-the fit is locked: the nutation is detected and sigma_alpha T and sigma_Omega T over
+``batch.solve``) when the buffer holds ``init_samples``, then each time it has grown by
+INIT_GROWTH, until
+the fit is locked: the nutation is detected, sigma_alpha T and sigma_Omega T over
 the buffer's span T are below LOCK_RADIANS, so that the phase and log-amplitude the
-filter predicts are within its linear range. The filter then starts from the fit's
+filter predicts are within its linear range, and (elliptic) T spans LOCK_PERIODS
+nutation periods, so that the counter-rotating phasor is determined too. The filter then starts from the fit's
 state and covariance (propagated to the last buffered sample), which is the exact
 posterior of the buffered data: nothing is counted twice and nothing is wasted. With
 a prior Omega (p (Ix - Iy) / Iy, see ``lateral.nutation_frequency``) the start-up fit
@@ -85,7 +87,12 @@ METHOD = "ekf"
 # Floor of the filter's noise variance [rad^2/s^2] (1e-10 rad/s, far below any gyro),
 # so that noise-free or all-zero data cannot make the innovation covariance singular.
 MIN_NOISE_VAR = 1e-20
-LOCK_RADIANS = 0.1  # start the filter once sigma_alpha T and sigma_Omega T are below this
+LOCK_RADIANS = 0.3  # start the filter once sigma_alpha T and sigma_Omega T are below this
+# ... and (elliptic model) once the buffer spans this many nutation periods: over a
+# shorter span the counter-rotating phasor is poorly determined, and the filter, which
+# does not re-linearise past samples, would keep the linearisation error.
+LOCK_PERIODS = 0.5
+INIT_GROWTH = 2.0  # the start-up buffer is refitted each time it grows by this factor
 CHECK_INFLATION = 100.0  # the check filter's prior: the main covariance times this
 CONSISTENCY_CHI2 = 6.63  # 99 % point of chi-square(1): main and check disagree beyond it
 CHECK_MIN_SAMPLES = 8  # the check filter's samples before its estimate counts
@@ -177,8 +184,9 @@ class OnlineDecayEstimator:
         noise_std: per-axis rate noise [rad/s]; None: estimated from the innovations.
         converge_rel_std: converged once alpha_std / |alpha| is below this [1].
         init_samples: samples buffered before the first start-up fit (>= 8).
-        max_init_samples: the start-up buffer doubles up to this many samples while
-            the fit is not yet locked; the filter then starts regardless.
+        max_init_samples: the start-up buffer grows up to this many samples while
+            the fit is not yet locked; the filter then starts regardless. Until then
+            :meth:`estimate` reports a fit of the whole buffer (refitted when it grew).
         skip_transient: seconds after the first sample to ignore (slider transient).
         backward_reset: a time jump back by more than this [s] resets the filter.
         false_alarm: false-alarm probability of the NO_NUTATION test.
@@ -311,8 +319,8 @@ class OnlineDecayEstimator:
         self._step(t, q, self._k * r)
         return True
 
-    def _try_start(self) -> None:
-        """Fit the buffer; start the filter once the fit is locked (or the buffer full)."""
+    def _fit_buffer(self) -> tuple[Solution, np.ndarray, float, bool] | None:
+        """The start-up fit of the buffer: solution, covariance, misfit factor, locked."""
         buf = np.asarray(self._buffer)
         t, z = buf[:, 0], buf[:, 1] + 1j * self._k * buf[:, 2]
         noise_var = None if self._noise_std is None else self._noise_std**2
@@ -331,11 +339,7 @@ class OnlineDecayEstimator:
         if self._prior_omega is not None:
             sol = self._best_with_prior(t, z, sol, noise_var)
         if sol is None:
-            # Nothing fittable yet (e.g. all zeros): keep the newer half at the cap.
-            if len(self._buffer) >= self._max_init_samples:
-                self._buffer = self._buffer[len(self._buffer) // 2 :]
-            self._next_try = min(2 * len(self._buffer), self._max_init_samples)
-            return
+            return None
         # Start-up honesty: with a given noise, a residual above it (model misfit)
         # inflates the covariance by the residual chi-square ratio.
         misfit = self._noise_misfit(sol.rss / sol.noise_var, 2 * t.size - sol.theta.size)
@@ -344,33 +348,51 @@ class OnlineDecayEstimator:
         ia = sol.i_alpha
         # Locked: the model's phase and log-amplitude over the buffer are known to a
         # fraction of a radian, so the filter's linearisation holds from here on.
-        threshold = self._threshold(t.size)
         locked = (
-            math.sqrt(cov[ia, ia]) * span < LOCK_RADIANS
+            (not self._elliptic or span * abs(sol.omega) >= 2.0 * math.pi * LOCK_PERIODS)
+            and math.sqrt(cov[ia, ia]) * span < LOCK_RADIANS
             and math.sqrt(cov[ia + 1, ia + 1]) * span < LOCK_RADIANS
-            and detection_statistic(sol.total, sol.rss, sol.noise_var * misfit) > threshold
+            and detection_statistic(sol.total, sol.rss, sol.noise_var * misfit)
+            > self._threshold(t.size)
         )
         self._buffer_fit = self._fit_from(sol, cov, misfit, t)
+        return sol, cov, misfit, locked
+
+    def _try_start(self) -> None:
+        """Fit the buffer; start the filter once the fit is locked (or the buffer full)."""
+        fitted = self._fit_buffer()
+        if fitted is None:
+            # Nothing fittable yet (e.g. all zeros): keep the newer half at the cap.
+            if len(self._buffer) >= self._max_init_samples:
+                self._buffer = self._buffer[len(self._buffer) // 2 :]
+            self._next_try = self._grown()
+            return
+        sol, cov, _, locked = fitted
         if not locked and len(self._buffer) < self._max_init_samples:
-            self._next_try = min(2 * len(self._buffer), self._max_init_samples)
+            self._next_try = self._grown()
             return
         # Start at the last buffered sample with the fit's state and covariance.
+        t0 = float(self._buffer[0][0])
         noise_var = max(sol.noise_var, MIN_NOISE_VAR)
         self._noise_var0 = noise_var
         self._R = noise_var * np.diag([1.0, self._k**2])
         self._main = _Filter(
             np.array(sol.theta, dtype=float),
             np.array(cov, dtype=float) * (noise_var / sol.noise_var),
-            float(t[0]),
+            t0,
             self._elliptic,
         )
-        self._main.predict(float(t[0]) + float(sol.tau[-1]))
+        self._main.predict(t0 + float(sol.tau[-1]))
         self._check = None
-        self._n = int(t.size)
+        self._n = len(self._buffer)
         self._sum_q = sol.rss / noise_var
         self._sum_e = sol.total / noise_var
         self._ready = True
         self._buffer = []
+
+    def _grown(self) -> int:
+        n = len(self._buffer)
+        return min(max(math.ceil(INIT_GROWTH * n), n + 1), self._max_init_samples)
 
     def _best_with_prior(
         self, t: np.ndarray, z: np.ndarray, sol: Solution | None, noise_var: float | None
@@ -496,6 +518,10 @@ class OnlineDecayEstimator:
     def estimate(self) -> DecayFit:
         """The current estimate (cost independent of the number of samples)."""
         if not self._ready:
+            if self._buffer_fit is not None and self._buffer_fit.samples < len(self._buffer):
+                # Samples arrived since the last start-up fit: refit the buffer (at most
+                # max_init_samples) for the report; the filter starts on its schedule.
+                self._fit_buffer()
             if self._buffer_fit is not None:
                 return self._buffer_fit
             return empty_fit(METHOD, self._idle_status, len(self._buffer), self._t_last or 0.0)

@@ -30,6 +30,8 @@ Clock modes (parameter ``clock_mode``, read-only):
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
 import sys
 import time
@@ -228,6 +230,9 @@ class DynamicsNode(Node):
         self._rejected = 0  # inputs rejected since start
         self._rejected_since_publish = False
         self._torque = np.zeros(3)
+        # Impulses requested for a later simulation time: (time [s], sequence, impulse).
+        self._scheduled: list[tuple[float, int, np.ndarray]] = []
+        self._sequence = itertools.count()
         self._torque_until = -math.inf  # simulation time [s]
         self._clock_origin: float | None = None  # external clock time at sim t = 0 [s]
 
@@ -402,13 +407,24 @@ class DynamicsNode(Node):
         self._publish_state(target)
 
     def _integrate_to(self, target: float) -> None:
-        torque = self._torque if self._now() < self._torque_until else None
-        if torque is not None and target > self._torque_until:
-            # The torque ends inside this step: integrate to its end exactly.
-            self._sim.advance(self._torque_until - self._sim_t0, torque=torque)
-            torque = None
+        """Integrate exactly to ``target`` [s], stopping at every event on the way:
+        the end of a held torque and each scheduled impulse."""
         zero = (0.0, 0.0, 0.0)
-        self._sim.advance(target - self._sim_t0, torque=zero if torque is None else torque)
+        while True:
+            now = self._now()
+            stop = target
+            if now < self._torque_until < stop:
+                stop = self._torque_until
+            if self._scheduled and self._scheduled[0][0] < stop:
+                stop = max(self._scheduled[0][0], now)
+            torque = self._torque if now < self._torque_until else zero
+            if stop > now:
+                self._sim.advance(stop - self._sim_t0, torque=torque)
+            while self._scheduled and self._scheduled[0][0] <= stop:
+                _, _, impulse = heapq.heappop(self._scheduled)
+                self._apply_impulse_now(impulse)
+            if stop >= target:
+                break
         self._step += 1
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=time_msg(target)))
@@ -522,9 +538,20 @@ class DynamicsNode(Node):
             response.success = False
             response.message = f"impulse magnitude exceeds max_impulse = {limit:g} N m s"
             self._count_rejected(response.message)
+        elif not math.isfinite(request.time):
+            response.success, response.message = False, "time must be finite"
+            self._count_rejected(f"non-finite impulse time {request.time}")
+        elif request.time > self._now():
+            heapq.heappush(self._scheduled, (float(request.time), next(self._sequence), impulse))
+            response.success = True
+            response.message = f"impulse {impulse.tolist()} N m s scheduled at t = {request.time} s"
+            self.get_logger().info(response.message)
+            response.angular_velocity = Vector3()
+            response.time = float(request.time)
+            return response
         else:
             try:
-                self._sim.apply_impulse(impulse)
+                self._apply_impulse_now(impulse)
             except NutationSimError as exc:
                 response.success, response.message = False, str(exc)
                 self._count_rejected(str(exc))
@@ -533,12 +560,19 @@ class DynamicsNode(Node):
                 response.message = (
                     f"impulse {impulse.tolist()} N m s applied at t = {self._now():.6f} s"
                 )
-                self.get_logger().info(response.message)
         s = self._sim.state
         response.angular_velocity = Vector3(x=float(s.p), y=float(s.q), z=float(s.r))
+        response.time = float(self._now())
         return response
 
+    def _apply_impulse_now(self, impulse: np.ndarray) -> None:
+        self._sim.apply_impulse(impulse)
+        self.get_logger().info(
+            f"impulse {impulse.tolist()} N m s applied at t = {self._now():.6f} s"
+        )
+
     def _do_reset(self) -> None:
+        self._scheduled.clear()
         self._sim = self._new_simulator(self._initial)
         self._sim_t0 = 0.0
         self._contacts_before = 0
