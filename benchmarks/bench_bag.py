@@ -10,7 +10,7 @@ in the same process, and reports messages per second, the ratio ours/bare and
 the bytes each message costs on disk. Reading is measured the same way
 (``BagReader.messages`` against ``mcap.reader.make_reader(...).iter_messages``).
 
-    python benchmarks/bench_bag.py [--quick] [--messages N] [--out out/benchmarks/bag.json]
+    python benchmarks/bench_bag.py [--quick] [--messages N] [--out out/benchmarks]
 
 Needs the ament index of std_msgs/sensor_msgs/geometry_msgs (AMENT_PREFIX_PATH);
 nutation_msgs comes from ros_ws/install or, failing that, the source tree.
@@ -207,8 +207,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="20k messages, 1 repeat")
     parser.add_argument("--messages", type=int, default=200_000)
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--out", type=Path, default=REPO / "out" / "benchmarks" / "bag.json")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=REPO / "out" / "benchmarks",
+        help="directory for bag.json (or a .json file path)",
+    )
     args = parser.parse_args(argv)
+    if args.out.suffix != ".json":
+        args.out = args.out / "bag.json"
     n, repeat = (20_000, 1) if args.quick else (args.messages, args.repeat)
     results = bench(n, repeat)
     doc = {

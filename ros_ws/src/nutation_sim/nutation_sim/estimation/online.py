@@ -43,7 +43,8 @@ is not noise and is not seen by c when it is smooth):
 - consistency: half of ``min_periods`` nutation periods after the first used sample,
   a second, check filter starts from the main filter's state with its covariance
   inflated CHECK_INFLATION times (a weak prior), so that it estimates alpha and Omega
-  from the later data (every CHECK_STRIDE-th sample, to keep the cost down). Nested
+  from the later data (after CHECK_FULL samples every CHECK_STRIDE-th, to keep the
+  cost down). Nested
   estimates of a correct model differ by
   d^2 ~ var_check - var_main; when d^2 exceeds CONSISTENCY_CHI2 times that, the excess
   d^2 - (var_check - var_main) is added to the reported variance (a model-error term;
@@ -92,11 +93,12 @@ LOCK_RADIANS = 0.3  # start the filter once sigma_alpha T and sigma_Omega T are 
 # shorter span the counter-rotating phasor is poorly determined, and the filter, which
 # does not re-linearise past samples, would keep the linearisation error.
 LOCK_PERIODS = 0.5
-INIT_GROWTH = 2.0  # the start-up buffer is refitted each time it grows by this factor
-CHECK_INFLATION = 100.0  # the check filter's prior: the main covariance times this
+INIT_GROWTH = 1.5  # the start-up buffer is refitted each time it grows by this factor
+CHECK_INFLATION = 1e4  # the check filter's prior: the main covariance times this
 CONSISTENCY_CHI2 = 6.63  # 99 % point of chi-square(1): main and check disagree beyond it
 CHECK_MIN_SAMPLES = 8  # the check filter's samples before its estimate counts
-CHECK_STRIDE = 4  # the check filter takes every 4th sample (a diagnostic: a quarter cost)
+CHECK_STRIDE = 4  # after CHECK_FULL samples the check filter takes every 4th sample
+CHECK_FULL = 64  # (a diagnostic: about a quarter of the cost of a second filter)
 
 
 class _Filter:
@@ -456,7 +458,7 @@ class OnlineDecayEstimator:
         self._sum_e += yr * yr / self._R[0, 0] + yi * yi / self._R[1, 1]
         check = self._check
         if check is not None:
-            if self._n % CHECK_STRIDE == 0:
+            if check.n < CHECK_FULL or self._n % CHECK_STRIDE == 0:
                 check.predict(t)
                 check.update(yr, yi, self._R)
         elif self._min_periods > 0.0 and self._span(t) >= 0.5 * self._min_periods * self._period():
