@@ -173,8 +173,15 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="fewer cases and runs")
     parser.add_argument("--runs", type=int, help="Monte-Carlo runs per case (default 200)")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--out", type=Path, default=REPO / "out" / "benchmarks" / "estimation.json")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=REPO / "out" / "benchmarks",
+        help="directory for estimation.json (or a .json file path)",
+    )
     args = parser.parse_args()
+    if args.out.suffix != ".json":
+        args.out = args.out / "estimation.json"
     if args.quick:
         snrs, durations, runs, histories = [10.0, 30.0], [2.0, 5.0], args.runs or 50, [250, 1000]
         ellipse_snrs = [20.0]

@@ -2,10 +2,10 @@
 
 Spin-table-like case of the paper (mu = 1.35e-2, omega_n/p = 1.1, lambda = 0.5, spin
 3 cps; sigma = 1.3 assumed). The slider modes are fast (and here overdamped), so the fit
-starts after five time constants of the slowest of them. What remains between fit and
-prediction is model content a single circular exponential does not have (the slider
-couples into r only, so the nutation mode is slightly elliptic, plus the nonlinear
-terms): the test allows 1 % on alpha or 4 reported sigmas, whichever is larger.
+starts after five time constants of the slowest of them. The slider couples into r only,
+so the nutation mode is elliptic; both estimators fit that ellipse (test_ellipse.py
+checks the spin-table case closely). What remains between fit and prediction is the
+nonlinear terms: the test allows 1 % on alpha or 4 reported sigmas, whichever is larger.
 """
 
 from __future__ import annotations

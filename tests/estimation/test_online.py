@@ -48,7 +48,10 @@ def test_known_alpha_within_its_reported_std(snr_db: float, duration: float) -> 
             s.t, amplitude=AMPLITUDE, alpha=ALPHA, omega=OMEGA, noise_var=s.noise_var
         )
     )
-    assert est.initialised
+    # The filter starts once the start-up fit spans half a nutation period (before
+    # that the counter-rotating phasor is poorly determined); the start-up fit of the
+    # whole buffer is reported until then.
+    assert est.initialised or duration < 0.6 * PERIOD
     if duration >= PERIOD:
         assert fit.status is FitStatus.CONVERGED
     else:
@@ -120,10 +123,14 @@ def test_cost_per_sample_does_not_grow_with_history() -> None:
     assert est.initialised
 
     def timed(lo: int, hi: int) -> float:
-        start = time.perf_counter()
-        for i in range(lo, hi):
-            est.update(t[i], q[i], r[i])
-        return (time.perf_counter() - start) / (hi - lo)
+        # The fastest of several chunks: robust to a busy machine.
+        best = math.inf
+        for a in range(lo, hi, 200):
+            start = time.perf_counter()
+            for i in range(a, a + 200):
+                est.update(t[i], q[i], r[i])
+            best = min(best, (time.perf_counter() - start) / 200)
+        return best
 
     early = timed(2000, 3000)
     timed(3000, 5000)

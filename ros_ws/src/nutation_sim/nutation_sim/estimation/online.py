@@ -21,9 +21,10 @@ INIT_GROWTH, until
 the fit is locked: the nutation is detected, sigma_alpha T and sigma_Omega T over
 the buffer's span T are below LOCK_RADIANS, so that the phase and log-amplitude the
 filter predicts are within its linear range, and (elliptic) T spans LOCK_PERIODS
-nutation periods, so that the counter-rotating phasor is determined too. The filter then starts from the fit's
-state and covariance (propagated to the last buffered sample), which is the exact
-posterior of the buffered data: nothing is counted twice and nothing is wasted. With
+nutation periods, so that the counter-rotating phasor is determined too. The filter
+then starts from the fit's state and covariance (propagated to the last buffered
+sample), which is the exact posterior of the buffered data: nothing is counted twice
+and nothing is wasted. With
 a prior Omega (p (Ix - Iy) / Iy, see ``lateral.nutation_frequency``) the start-up fit
 is also tried from it and the better of the two fits is kept; the prior only seeds
 the fit (the slider shifts the true nutation frequency, so it is not used as
@@ -52,7 +53,7 @@ is not noise and is not seen by c when it is smooth):
 - CONVERGED needs ``min_periods`` nutation periods of data after the first used sample
   (the ellipse, the decay and the frequency separate only over a period) besides
   alpha_std / |alpha| below ``converge_rel_std`` with that model-error term included.
-  The start-up fits report at most CONVERGING.
+  The start-up fits report at most CONVERGING (with ``min_periods`` > 0).
 
 Time: a sample at or before the previous one is dropped and counted; a jump back by
 more than ``backward_reset`` seconds is a new run and resets the filter (status RESET
@@ -94,7 +95,7 @@ LOCK_RADIANS = 0.3  # start the filter once sigma_alpha T and sigma_Omega T are 
 # does not re-linearise past samples, would keep the linearisation error.
 LOCK_PERIODS = 0.5
 INIT_GROWTH = 1.5  # the start-up buffer is refitted each time it grows by this factor
-CHECK_INFLATION = 1e4  # the check filter's prior: the main covariance times this
+CHECK_INFLATION = 1e3  # the check filter's prior: the main covariance times this
 CONSISTENCY_CHI2 = 6.63  # 99 % point of chi-square(1): main and check disagree beyond it
 CHECK_MIN_SAMPLES = 8  # the check filter's samples before its estimate counts
 CHECK_STRIDE = 4  # after CHECK_FULL samples the check filter takes every 4th sample
@@ -439,7 +440,8 @@ class OnlineDecayEstimator:
             detection_statistic=detection_statistic(sol.total, sol.rss, sol.noise_var * misfit),
             detection_threshold=self._threshold(t.size),
             converge_rel_std=self._converge_rel_std,
-            may_converge=False,  # only the running filter, after its checks, converges
+            # Only the running filter, after its checks, converges (unless they are off).
+            may_converge=self._min_periods == 0.0,
         )
 
     def _period(self) -> float:
