@@ -214,7 +214,8 @@ def test_predict_service(ros: RosHarness) -> None:
 
 
 def test_non_finite_torque_rejected_and_flagged(ros: RosHarness) -> None:
-    make_dynamics(ros, time_scale=0.0, clock_mode="publish")
+    # The flag rides on one message: a moderate rate lets the probe take them all.
+    make_dynamics(ros, time_scale=4.0, clock_mode="publish")
     probe = ros.node("probe")
     torque = probe.create_publisher(WrenchStamped, "external_torque", 10)
     states = Collector(ros, probe, DamperState, "damper_state", 1000)

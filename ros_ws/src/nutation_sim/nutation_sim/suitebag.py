@@ -77,7 +77,6 @@ SUITE_QOS: dict[str, Qos] = {
     "decay_estimate": Qos(depth=10),
 }
 MODEL_IDS = {"paper": 0, "coupled": 1}
-MOUNT_IDS = {"pivot": 0, "free": 1}
 
 FloatArray = NDArray[np.float64]
 
@@ -220,24 +219,7 @@ class SuiteMessages:
         return self.serialize(msg, IMU)
 
     def parameters_msg(self, params: DamperParameters) -> Any:
-        iz = params.inertia_transverse_z
-        return self._params(
-            inertia_spin=float(params.inertia_spin),
-            inertia_transverse=float(params.inertia_transverse),
-            inertia_transverse_z=float(params.inertia_transverse if iz is None else iz),
-            slider_mass=float(params.slider_mass),
-            slider_offset=float(params.slider_offset),
-            slider_stiffness=float(params.slider_stiffness),
-            slider_damping=float(params.slider_damping),
-            slider_travel=float(params.slider_travel),
-            body_mass=float(params.body_mass or 0.0),
-            spin_rate=float(params.spin_rate),
-            mount=MOUNT_IDS[params.mount],
-            inertia_ratio=float(params.inertia_ratio),
-            mass_ratio=float(params.mass_ratio),
-            frequency_ratio=float(params.frequency_ratio),
-            damping_ratio=float(params.damping_ratio),
-        )
+        return self._params(**params.to_message_fields())
 
     def prediction(self, ns: int, prediction: Prediction, frame_id: str = "body") -> bytes:
         """One DecayPrediction, CDR, as nodes/_common.prediction_to_msg fills it."""

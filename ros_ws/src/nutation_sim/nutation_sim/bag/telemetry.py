@@ -24,6 +24,7 @@ message: :class:`TelemetryTopicError` (no such topic, or none of a usable type),
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -384,7 +385,6 @@ class StoredRun:
     source: str
 
 
-_MOUNTS = {0: "pivot", 1: "free"}
 _MODELS = {0: "paper", 1: "coupled"}
 
 
@@ -402,25 +402,13 @@ def _from_prediction_topic(reader: BagReader) -> StoredRun | None:
     msg = message.data
     pm = msg.parameters
     model = _MODELS.get(int(msg.model))
-    mount = _MOUNTS.get(int(pm.mount))
-    if model is None or mount is None:
+    if model is None:
         raise RunInfoInvalidError(
-            f"the DecayPrediction on {topics[0].name} has model {msg.model} / mount {pm.mount}"
+            f"the DecayPrediction on {topics[0].name} has an unknown model {msg.model}"
         )
-    iz = float(pm.inertia_transverse_z)
     try:
-        params = DamperParameters(
-            inertia_spin=float(pm.inertia_spin),
-            inertia_transverse=float(pm.inertia_transverse),
-            inertia_transverse_z=None if iz in (0.0, float(pm.inertia_transverse)) else iz,
-            slider_mass=float(pm.slider_mass),
-            slider_offset=float(pm.slider_offset),
-            slider_stiffness=float(pm.slider_stiffness),
-            slider_damping=float(pm.slider_damping),
-            slider_travel=float(pm.slider_travel),
-            body_mass=float(pm.body_mass) if mount == "free" else None,
-            spin_rate=float(pm.spin_rate),
-            mount=mount,  # type: ignore[arg-type]
+        params = DamperParameters.from_message_fields(
+            {f.name: getattr(pm, f.name) for f in dataclasses.fields(pm)}
         )
         r0 = float(msg.initial_r)
         initial = InitialState(r=r0)

@@ -48,6 +48,9 @@ __all__ = [
 Mount = Literal["pivot", "free"]
 Model = Literal["paper", "coupled"]
 MOUNTS: tuple[str, ...] = ("pivot", "free")
+#: nutation_msgs/DamperParameters MOUNT_* ids.
+MOUNT_IDS: dict[str, int] = {"pivot": 0, "free": 1}
+MOUNT_NAMES: dict[int, Mount] = {0: "pivot", 1: "free"}
 MODELS: tuple[str, ...] = ("paper", "coupled")
 
 #: Default half-travel of the slider between its end stops [m].
@@ -373,6 +376,47 @@ class DamperParameters:
     def to_fields(self) -> dict[str, float | str | None]:
         """The parameters under their field (and nutation_msgs) names."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def to_message_fields(self) -> dict[str, float | int]:
+        """The fields of nutation_msgs/DamperParameters, which cannot carry None:
+        Iz is written out (equal to Iy for a symmetric body), M is 0 on a pivot,
+        the mount is its MOUNT_* id, and the paper's groups are included."""
+        fields: dict[str, float | int] = {
+            f.name: float(getattr(self, f.name))
+            for f in dataclasses.fields(self)
+            if f.name not in ("mount", "inertia_transverse_z", "body_mass")
+        }
+        fields["inertia_transverse_z"] = float(self.iz)
+        fields["body_mass"] = float(self.body_mass or 0.0)
+        fields["mount"] = MOUNT_IDS[self.mount]
+        for group in ("inertia_ratio", "mass_ratio", "frequency_ratio", "damping_ratio"):
+            fields[group] = float(getattr(self, group))
+        return fields
+
+    @classmethod
+    def from_message_fields(cls, fields: Mapping[str, Any]) -> DamperParameters:
+        """The inverse of :meth:`to_message_fields` (derived groups are ignored):
+        Iz equal to 0 or to Iy is the symmetric body, M is used with MOUNT_FREE only.
+        Raises ParameterError for an unknown mount id or invalid values."""
+        mount_id = int(fields["mount"])
+        mount = MOUNT_NAMES.get(mount_id)
+        if mount is None:
+            raise ParameterError(f"mount must be 0 (pivot) or 1 (free), got {mount_id}")
+        iy = float(fields["inertia_transverse"])
+        iz = float(fields["inertia_transverse_z"])
+        return cls(
+            inertia_spin=float(fields["inertia_spin"]),
+            inertia_transverse=iy,
+            inertia_transverse_z=None if iz in (0.0, iy) else iz,
+            slider_mass=float(fields["slider_mass"]),
+            slider_offset=float(fields["slider_offset"]),
+            slider_stiffness=float(fields["slider_stiffness"]),
+            slider_damping=float(fields["slider_damping"]),
+            slider_travel=float(fields["slider_travel"]),
+            body_mass=float(fields["body_mass"]) if mount == "free" else None,
+            spin_rate=float(fields["spin_rate"]),
+            mount=mount,
+        )
 
     @classmethod
     def from_dict(cls, mapping: Mapping[str, object]) -> DamperParameters:

@@ -152,32 +152,13 @@ def run_node(
 
 MODEL_IDS = {"paper": 0, "coupled": 1}
 MODEL_NAMES = {v: k for k, v in MODEL_IDS.items()}
-MOUNT_IDS = {"pivot": 0, "free": 1}
-MOUNT_NAMES = {v: k for k, v in MOUNT_IDS.items()}
 
 
 def parameters_to_msg(params: Any) -> Any:
     """core DamperParameters -> nutation_msgs/DamperParameters."""
     from nutation_msgs.msg import DamperParameters as DamperParametersMsg
 
-    iz = params.inertia_transverse_z
-    return DamperParametersMsg(
-        inertia_spin=float(params.inertia_spin),
-        inertia_transverse=float(params.inertia_transverse),
-        inertia_transverse_z=float(params.inertia_transverse if iz is None else iz),
-        slider_mass=float(params.slider_mass),
-        slider_offset=float(params.slider_offset),
-        slider_stiffness=float(params.slider_stiffness),
-        slider_damping=float(params.slider_damping),
-        slider_travel=float(params.slider_travel),
-        body_mass=float(params.body_mass or 0.0),
-        spin_rate=float(params.spin_rate),
-        mount=MOUNT_IDS[params.mount],
-        inertia_ratio=float(params.inertia_ratio),
-        mass_ratio=float(params.mass_ratio),
-        frequency_ratio=float(params.frequency_ratio),
-        damping_ratio=float(params.damping_ratio),
-    )
+    return DamperParametersMsg(**params.to_message_fields())
 
 
 def parameters_from_msg(msg: Any) -> Any:
@@ -187,25 +168,8 @@ def parameters_from_msg(msg: Any) -> Any:
     """
     from nutation_sim.core import DamperParameters
 
-    if msg.mount not in MOUNT_NAMES:
-        from nutation_sim.errors import ParameterError
-
-        raise ParameterError(f"mount must be 0 (pivot) or 1 (free), got {msg.mount}")
-    mount: Any = MOUNT_NAMES[msg.mount]
-    iz = float(msg.inertia_transverse_z)
-    return DamperParameters(
-        inertia_spin=float(msg.inertia_spin),
-        inertia_transverse=float(msg.inertia_transverse),
-        inertia_transverse_z=None if iz in (0.0, float(msg.inertia_transverse)) else iz,
-        slider_mass=float(msg.slider_mass),
-        slider_offset=float(msg.slider_offset),
-        slider_stiffness=float(msg.slider_stiffness),
-        slider_damping=float(msg.slider_damping),
-        slider_travel=float(msg.slider_travel),
-        body_mass=float(msg.body_mass) if mount == "free" else None,
-        spin_rate=float(msg.spin_rate),
-        mount=mount,
-    )
+    fields = {name: getattr(msg, name) for name in msg.get_fields_and_field_types()}
+    return DamperParameters.from_message_fields(fields)
 
 
 def _finite_or(value: float | None, default: float = 0.0) -> float:

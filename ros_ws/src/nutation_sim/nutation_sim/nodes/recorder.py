@@ -80,11 +80,11 @@ from nutation_sim.bag.errors import (
     UnknownTypeError,
 )
 from nutation_sim.bag.qos import DURATION_INFINITE
+from nutation_sim.core.params import MOUNT_NAMES
 from nutation_sim.errors import ParameterError
 from nutation_sim.nodes._common import (
     HUGE,
     MODEL_NAMES,
-    MOUNT_NAMES,
     all_finite,
     float_descriptor,
     int_descriptor,
