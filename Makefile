@@ -10,6 +10,14 @@ SFX := -$(ROS)
 endif
 VENV := .venv$(SFX)
 ENV := source scripts/env.sh $(ROS) >/dev/null &&
+# mypy checks the nodes against the default distro's rclpy, whose annotations it
+# relies on; other distros' rclpy (Jazzy's is largely unannotated) would only
+# produce noise there, so with them it checks the ROS-free code alone.
+ifeq ($(ROS),kilted)
+MYPY_ARGS :=
+else
+MYPY_ARGS := --exclude 'nutation_sim/(nodes/|demo\.py)'
+endif
 PYTEST_ARGS ?=
 OUT ?= out
 
@@ -25,7 +33,7 @@ lint: setup
 	@$(ENV) ruff check ros_ws/src tests benchmarks scripts && ruff format --check ros_ws/src tests benchmarks scripts
 
 typecheck: setup
-	@$(ENV) mypy ros_ws/src/nutation_sim/nutation_sim
+	@$(ENV) mypy $(MYPY_ARGS) ros_ws/src/nutation_sim/nutation_sim
 
 pytest: setup
 	@$(ENV) python -m pytest $(PYTEST_ARGS)
@@ -33,7 +41,7 @@ pytest: setup
 test: setup
 	@$(ENV) ruff check ros_ws/src tests benchmarks scripts
 	@$(ENV) ruff format --check ros_ws/src tests benchmarks scripts
-	@$(ENV) mypy ros_ws/src/nutation_sim/nutation_sim
+	@$(ENV) mypy $(MYPY_ARGS) ros_ws/src/nutation_sim/nutation_sim
 	@$(ENV) python -m pytest $(PYTEST_ARGS)
 
 test-all-distros:
