@@ -115,7 +115,7 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "benchmarks")
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 50))
+    os.environ.setdefault("ROS_DOMAIN_ID", str(51 + os.getpid() % 50))
     sim_seconds = 5.0 if args.quick else 20.0
     wall = 2.0 if args.quick else 5.0
     results: dict[str, object] = {"rtf": {}, "max_sustained_rate": {}}
@@ -136,15 +136,20 @@ def main() -> int:
         if args.quick
         else [100.0, 250.0, 500.0, 1000.0, 2000.0, 4000.0, 8000.0]
     )
-    print(f"\n{'rate Hz':>8s} {'received':>9s} {'expected':>9s} {'backlog':>8s} sustained")
+    print(
+        f"\n{'rate Hz':>8s} {'received':>9s} {'expected':>9s} {'backlog':>8s} {'RTF':>6s} sustained"
+    )
     best = 0.0
     table = []
     for rate in rates:
         rtf, received, span, backlog = node_run("paper", rate, 1.0, wall)
         expected = span * rate + 1
-        ok = received >= 0.99 * wall * rate * 0.9 and backlog <= 5 and rtf > 0.98
+        # Kept up: the subscriber got >= 99 % of what the node should have sent,
+        # simulation time kept pace with the wall clock, and no hiccup left the node
+        # more than 50 ms of simulation time behind.
+        ok = received >= 0.99 * expected and rtf > 0.98 and backlog <= max(1, 0.05 * rate)
         table.append({"rate": rate, "received": received, "rtf": rtf, "backlog": backlog, "ok": ok})
-        print(f"{rate:8.0f} {received:9d} {expected:9.0f} {backlog:8d} {ok}")
+        print(f"{rate:8.0f} {received:9d} {expected:9.0f} {backlog:8d} {rtf:6.3f} {ok}")
         if ok:
             best = rate
         else:

@@ -226,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(res), flush=True)
         return 0
 
-    os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+    os.environ.setdefault("ROS_DOMAIN_ID", str(51 + os.getpid() % 50))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.quick:
         rates, seconds = [1000.0, 4000.0, 10000.0, 20000.0], 1.5
@@ -250,8 +250,13 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(tmp, ignore_errors=True)
 
     def best(kind: str) -> float:
-        ok = [t["rate"] for t in trials if t["kind"] == kind and t["lost"] == 0]
-        return max(ok) if ok else 0.0
+        """The highest rate up to which every tried rate lost nothing."""
+        kept = 0.0
+        for t in sorted((t for t in trials if t["kind"] == kind), key=lambda t: t["rate"]):
+            if t["lost"] != 0:
+                break
+            kept = t["rate"]
+        return kept
 
     disk = [t["disk_bytes_per_message"] for t in trials if "disk_bytes_per_message" in t]
     summary = {

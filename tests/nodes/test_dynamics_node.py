@@ -49,6 +49,12 @@ def test_publish_rate_is_exact_in_simulation_time(ros: RosHarness) -> None:
     # (to the nanosecond rounding of builtin_interfaces/Time).
     assert np.allclose(steps, 1.0 / 200.0, atol=2e-9), steps[:10]
     imu.wait_for(10)
+    i = imu.messages[-1]
+    assert i.header.frame_id == "body"
+    assert i.angular_velocity.x == pytest.approx(msgs[0].p, rel=1e-6)  # no noise configured
+    assert i.angular_velocity_covariance[0] > 0.0  # REP 145: known
+    assert i.orientation_covariance[0] > 0.0
+    assert i.linear_acceleration_covariance[0] == -1.0  # REP 145: not provided
     m = msgs[-1]
     for v in (m.p, m.q, m.r, m.y, m.y_dot, m.energy, m.angular_momentum, m.nutation_angle):
         assert math.isfinite(v)

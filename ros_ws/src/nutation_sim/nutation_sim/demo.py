@@ -310,6 +310,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         if code != 0:
             return code
         (out / "online_estimate.json").write_text(json.dumps(seen, indent=2))
+        # The same fit on the noisy gyro (/imu): what a real sensor would give.
+        from nutation_sim.report.comparison import compare_bag
+
+        imu = compare_bag(bag, topic="/imu")
+        (out / "comparison_imu.json").write_text(json.dumps(imu.to_dict(), indent=2))
+        if imu.fit.t_hat is not None and imu.fit.t_hat_interval is not None:
+            lo, hi = imu.fit.t_hat_interval
+            print(
+                f"from the noisy gyro (/imu, {args.gyro_noise_density:g} rad/s/sqrt(Hz)): "
+                f"t_hat = {imu.fit.t_hat:.3f} s, 95 % [{lo:.3f}, "
+                f"{hi if hi is not None else math.inf:.3f}] s"
+            )
         est = seen["online_estimate"]
         if est is not None and est["t_hat"] is not None:
             lo, hi = est["t_hat_interval"]

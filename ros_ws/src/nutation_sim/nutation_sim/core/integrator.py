@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
-from nutation_sim.core.attitude import IDENTITY, angle_between, normalise, rotate
+from nutation_sim.core.attitude import IDENTITY, normalise
 from nutation_sim.core.models import (
     Derivative,
     ModelConstants,
@@ -235,6 +235,26 @@ def _check_vector(name: str, value: ArrayLike, limit: float, unit: str) -> Vecto
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
+def _body_x_inertial(qx: float, qy: float, qz: float, qw: float) -> Vector3:
+    """Body x axis in the inertial frame: the first column of the rotation matrix
+    of the body->inertial quaternion (x, y, z, w) [1]."""
+    return (
+        1.0 - 2.0 * (qy * qy + qz * qz),
+        2.0 * (qx * qy + qz * qw),
+        2.0 * (qx * qz - qy * qw),
+    )
+
+
+def _angle3(u: Sequence[float], v: Sequence[float]) -> float:
+    """Angle between two 3-vectors [rad] (atan2 form, accurate near 0), plain floats."""
+    cx = u[1] * v[2] - u[2] * v[1]
+    cy = u[2] * v[0] - u[0] * v[2]
+    cz = u[0] * v[1] - u[1] * v[0]
+    return math.atan2(
+        math.sqrt(cx * cx + cy * cy + cz * cz), u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+    )
+
+
 class Simulator:
     """Integrates one model from an initial state, on demand, to any later time.
 
@@ -313,7 +333,7 @@ class Simulator:
         self._contact_count = 0
         self._latched = 0
         self._diverged = False
-        self._x0_axis = rotate(self._x[5:9], (1.0, 0.0, 0.0))
+        self._x0_axis = _body_x_inertial(*self._x[5:9])
         self._steps = 0
         self._maybe_pin_at_rest()
         return self.state
@@ -356,14 +376,16 @@ class Simulator:
         """Energy, angular momentum, nutation angle and spin axis of the current state."""
         x = self._x
         h = _momentum(x, self.constants)
-        spin_axis = rotate(x[5:9], (1.0, 0.0, 0.0))
+        # Plain floats on this per-message path: numpy's cross on 3-vectors costs
+        # ~20 us a call, more than an integration step.
+        spin_axis = _body_x_inertial(x[5], x[6], x[7], x[8])
         return Telemetry(
             energy=_energy(x, self.constants),
             angular_momentum=math.sqrt(h[0] ** 2 + h[1] ** 2 + h[2] ** 2),
             angular_momentum_body=h,
             nutation_angle=math.atan2(math.hypot(h[1], h[2]), h[0]),
-            spin_axis=(float(spin_axis[0]), float(spin_axis[1]), float(spin_axis[2])),
-            spin_axis_offset=angle_between(spin_axis, self._x0_axis),
+            spin_axis=spin_axis,
+            spin_axis_offset=_angle3(spin_axis, self._x0_axis),
             external_torque=self._torque,
         )
 

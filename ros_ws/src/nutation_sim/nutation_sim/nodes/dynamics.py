@@ -44,6 +44,7 @@ from geometry_msgs.msg import Vector3, WrenchStamped
 from nutation_msgs.msg import DamperState, DecayPrediction
 from nutation_msgs.srv import ApplyImpulse, PredictDecay
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock as RclpyClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -229,6 +230,7 @@ class DynamicsNode(Node):
         self._step = 0  # output steps since start or reset
         self._rejected = 0  # inputs rejected since start
         self._rejected_since_publish = False
+        self._publish_failures = 0
         self._torque = np.zeros(3)
         # Impulses requested for a later simulation time: (time [s], sequence, impulse).
         self._scheduled: list[tuple[float, int, np.ndarray]] = []
@@ -236,6 +238,7 @@ class DynamicsNode(Node):
         self._torque_until = -math.inf  # simulation time [s]
         self._clock_origin: float | None = None  # external clock time at sim t = 0 [s]
 
+        self._new_messages()
         self._state_pub = self.create_publisher(DamperState, "damper_state", STATE_QOS)
         self._imu_pub = self.create_publisher(Imu, "imu", qos_profile_sensor_data)
         self._prediction_pub = self.create_publisher(DecayPrediction, "decay_prediction", LATCHED)
@@ -431,28 +434,29 @@ class DynamicsNode(Node):
 
     # --- outputs ----------------------------------------------------------
     def _publish_state(self, sim_time: float) -> None:
+        # One message object of each type is filled in place and reused: publish()
+        # serialises it at once, and building fresh nested messages every step cost
+        # more than the integration.
         state = self._sim.state
         tel = self._sim.telemetry()
         stamp = self._stamp(sim_time)
-        msg = DamperState()
+        msg = self._state_msg
         msg.header.stamp = stamp
-        msg.header.frame_id = self._frame_id
-        msg.model = MODEL_IDS[self._model]
         msg.p, msg.q, msg.r = float(state.p), float(state.q), float(state.r)
         msg.y, msg.y_dot = float(state.y), float(state.y_dot)
-        qx, qy, qz, qw = (float(v) for v in state.quaternion)
-        msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = qx, qy, qz, qw
-        sx, sy, sz = (float(v) for v in tel.spin_axis)
-        msg.spin_axis = Vector3(x=sx, y=sy, z=sz)
+        o = msg.orientation
+        o.x, o.y, o.z, o.w = (float(v) for v in state.quaternion)
+        a = msg.spin_axis
+        a.x, a.y, a.z = (float(v) for v in tel.spin_axis)
         msg.nutation_angle = float(tel.nutation_angle)
         msg.spin_axis_offset = float(tel.spin_axis_offset)
         msg.energy = float(tel.energy)
         msg.angular_momentum = float(tel.angular_momentum)
-        hx, hy, hz = (float(v) for v in tel.angular_momentum_body)
-        msg.angular_momentum_body = Vector3(x=hx, y=hy, z=hz)
+        h = msg.angular_momentum_body
+        h.x, h.y, h.z = (float(v) for v in tel.angular_momentum_body)
         active = self._now() < self._torque_until
-        tx, ty, tz = (float(v) for v in (self._torque if active else (0.0, 0.0, 0.0)))
-        msg.external_torque = Vector3(x=tx, y=ty, z=tz)
+        t = msg.external_torque
+        t.x, t.y, t.z = (float(v) for v in (self._torque if active else (0.0, 0.0, 0.0)))
         msg.contact = int(state.contact)
         msg.contact_count = int(self._contacts_before + state.contact_count)
         status = int(state.status)
@@ -462,35 +466,56 @@ class DynamicsNode(Node):
             status |= STATUS_INPUT_REJECTED
             self._rejected_since_publish = False
         msg.status = status & 0xFF
-        self._state_pub.publish(msg)
-        self._imu_pub.publish(self._imu_msg(state, stamp))
+        self._publish(self._state_pub, msg)
+        self._publish(self._imu_pub, self._fill_imu(state, stamp))
 
-    def _imu_msg(self, state: Any, stamp: Any) -> Imu:
+    def _publish(self, publisher: Any, msg: Any) -> None:
+        # A reliable subscriber that cannot keep up fills the writer's history;
+        # the middleware then gives up on the sample after its blocking time. That
+        # costs that subscriber a message; it must not stop the simulation.
+        try:
+            publisher.publish(msg)
+        except RCLError as exc:
+            if not self.context.ok():
+                raise
+            self._publish_failures += 1
+            self.get_logger().warn(
+                f"{publisher.topic_name}: publish failed ({self._publish_failures} so far; "
+                f"a reliable subscriber is not keeping up?): {exc}",
+                throttle_duration_sec=5.0,
+            )
+
+    def _fill_imu(self, state: Any, stamp: Any) -> Imu:
         density = float(self._values["imu.gyro_noise_density"])
         # Discrete white noise of density N sampled at f_s has sigma = N sqrt(f_s).
         sigma = density * math.sqrt(self._rate)
-        bias = (
-            self._values["imu.gyro_bias.x"],
-            self._values["imu.gyro_bias.y"],
-            self._values["imu.gyro_bias.z"],
-        )
         noise = self._rng.standard_normal(3) * sigma if sigma > 0 else (0.0, 0.0, 0.0)
-        msg = Imu()
+        msg = self._imu
         msg.header.stamp = stamp
-        msg.header.frame_id = self._frame_id
-        qx, qy, qz, qw = (float(v) for v in state.quaternion)
-        msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = qx, qy, qz, qw
+        o = msg.orientation
+        o.x, o.y, o.z, o.w = (float(v) for v in state.quaternion)
+        w = msg.angular_velocity
+        w.x = float(state.p + self._values["imu.gyro_bias.x"] + noise[0])
+        w.y = float(state.q + self._values["imu.gyro_bias.y"] + noise[1])
+        w.z = float(state.r + self._values["imu.gyro_bias.z"] + noise[2])
+        var = max(sigma * sigma, 1e-12)
+        if msg.angular_velocity_covariance[0] != var:
+            msg.angular_velocity_covariance = [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, var]
+        return msg
+
+    def _new_messages(self) -> None:
+        """The reused output messages, with their constant fields."""
+        self._state_msg = DamperState(model=MODEL_IDS[self._model])
+        self._state_msg.header.frame_id = self._frame_id
+        imu = Imu()
+        imu.header.frame_id = self._frame_id
         # The orientation is the simulated truth: a tiny, non-zero variance says
         # "known" (all zeros would mean "unknown" under REP 145).
-        msg.orientation_covariance = [1e-12, 0.0, 0.0, 0.0, 1e-12, 0.0, 0.0, 0.0, 1e-12]
-        msg.angular_velocity.x = float(state.p + bias[0] + noise[0])
-        msg.angular_velocity.y = float(state.q + bias[1] + noise[1])
-        msg.angular_velocity.z = float(state.r + bias[2] + noise[2])
-        var = max(sigma * sigma, 1e-12)
-        msg.angular_velocity_covariance = [var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, var]
+        imu.orientation_covariance = [1e-12, 0.0, 0.0, 0.0, 1e-12, 0.0, 0.0, 0.0, 1e-12]
+        imu.angular_velocity_covariance = [-2.0] + [0.0] * 8  # set on first use
         # No accelerometer is modelled: element 0 = -1 marks it absent (REP 145).
-        msg.linear_acceleration_covariance = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        return msg
+        imu.linear_acceleration_covariance = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._imu = imu
 
     def _publish_prediction(self) -> None:
         try:
