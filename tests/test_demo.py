@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("rclpy", reason="rclpy is not importable (run through `make test`)")
@@ -46,6 +47,13 @@ def test_demo_runs_the_suite_records_and_compares(tmp_path: Path) -> None:
     )
     assert info.returncode == 0, info.stderr
     topics = {t["name"]: t["message_count"] for t in json.loads(info.stdout)["topics"]}
-    assert topics["/damper_state"] >= 8 * 200
     assert topics["/decay_prediction"] >= 1
     assert topics["/decay_estimate"] >= 1
+    # The whole run is in the bag, without a gap: every 5 ms state from t = 0 to
+    # past the end (8 s).
+    from nutation_sim.bag import read_body_rates
+
+    t, _, _, _ = read_body_rates(out / "bag", "/damper_state")
+    assert t[0] == pytest.approx(0.005, abs=1e-9)
+    assert t[-1] >= 8.0
+    assert np.allclose(np.diff(t), 0.005, atol=1e-6), "states missing from the bag"

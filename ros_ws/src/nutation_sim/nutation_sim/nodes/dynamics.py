@@ -88,7 +88,9 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-STATE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST)
+# Deep enough that a recorder or estimator briefly descheduled on a busy machine
+# catches up instead of losing states (213 B each: 1000 of them is nothing).
+STATE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST)
 
 
 @dataclass(frozen=True)

@@ -375,6 +375,24 @@ class _TopicSink:
         except AttributeError:  # an rclpy without Subscription.handle.take_message
             self.subscription = None
 
+    def drain(self) -> int:
+        """Record every message still queued in the subscription (on close, so that
+        what the middleware already delivered is not thrown away). Returns the count."""
+        sub = self.subscription
+        taken_count = 0
+        if sub is None:
+            return 0
+        try:
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    return taken_count
+                self.record(taken[0], taken[1])
+                taken_count += 1
+        except Exception:  # a destroyed handle or context: nothing left to take
+            return taken_count
+
     def record(self, data: bytes, info: Mapping[str, Any]) -> None:
         node = self.node
         st = self.stats
@@ -540,6 +558,7 @@ class RecorderNode(Node):
         self._run_info_written = False
         self._stats: dict[str, TopicStats] = {}
         self._subscriptions_by_topic: dict[str, Any] = {}
+        self._sinks: list[_TopicSink] = []
         self._skipped: dict[str, str] = {}  # topic -> why, reported once
         self._schemas = SchemaStore()
         self._writer = BagWriter(
@@ -691,6 +710,7 @@ class RecorderNode(Node):
         qos_text = f"{_policy_name(qos.reliability)}/{_policy_name(qos.durability)}"
         stats = TopicStats(name=name, type=type_name, qos=qos_text)
         sink = _TopicSink(self, stats, run_info=type_name == PREDICTION_TYPE)
+        self._sinks.append(sink)
         events = SubscriptionEventCallbacks(
             incompatible_qos=sink.on_incompatible_qos, message_lost=sink.on_message_lost
         )
@@ -763,7 +783,10 @@ class RecorderNode(Node):
         """Finish the bag (idempotent) and log the summary."""
         if self._closed:
             return
+        drained = sum(sink.drain() for sink in self._sinks)
         self._closed = True
+        if drained:
+            self.get_logger().info(f"recorded {drained} message(s) still queued at shutdown")
         state = "complete"
         try:
             self._writer.finish()
