@@ -281,3 +281,19 @@ def test_scheduled_impulse_lands_exactly_at_its_time(ros: RosHarness) -> None:
     assert all(m.r == 0.0 and m.q == 0.0 for m in before)
     # Applied at exactly t = 0.5 s: the state stamped 0.5 s carries the jump.
     assert at[0].r == pytest.approx(0.02 / iy, rel=1e-6)
+
+
+def test_time_waits_for_subscribers_to_match(ros: RosHarness) -> None:
+    node = make_dynamics(ros, time_scale=4.0, clock_mode="publish", wait_for_subscribers=2)
+    step = 1.0 / node.get_parameter("publish_rate").value
+    probe = ros.node("probe")
+    first = Collector(ros, probe, DamperState, "damper_state", 1000)
+    ros.wait_matched(first.sub)
+    ros.spin_for(0.3)  # not waiting for anything: checking that nothing comes
+    assert not first.messages, "time started with one subscriber of two"
+    second = Collector(ros, probe, DamperState, "damper_state", 1000)
+    first.wait_for(5)
+    second.wait_for(5)
+    # Nothing was published before both matched: both see the run from its first step.
+    assert time_seconds(first.messages[0].header.stamp) == pytest.approx(step, abs=1e-9)
+    assert time_seconds(second.messages[0].header.stamp) == pytest.approx(step, abs=1e-9)

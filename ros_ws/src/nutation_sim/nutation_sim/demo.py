@@ -168,6 +168,10 @@ def run_suite(
                     "initial.r:=0.0",
                     "-p",
                     "paused:=true",
+                    # The demo, the estimator and the recorder: time starts only once
+                    # the dynamics' publisher has matched all three.
+                    "-p",
+                    "wait_for_subscribers:=3",
                     "-p",
                     f"imu.gyro_noise_density:={gyro_noise_density!r}",
                 ],

@@ -162,6 +162,16 @@ def _declarations() -> list[_Param]:
             ),
         ),
         _Param(
+            "wait_for_subscribers",
+            0,
+            i(
+                "Hold time until damper_state has this many matched subscriptions, so "
+                "a recorder started alongside misses nothing [1]",
+                0,
+                1000,
+            ),
+        ),
+        _Param(
             "time_scale",
             1.0,
             f("Simulation seconds per wall second; 0 runs as fast as possible [1]", 0.0, 1e6),
@@ -233,6 +243,7 @@ class DynamicsNode(Node):
         self._rejected = 0  # inputs rejected since start
         self._rejected_since_publish = False
         self._publish_failures = 0
+        self._waiting = False  # holding for wait_for_subscribers
         self._torque = np.zeros(3)
         # Impulses requested for a later simulation time: (time [s], sequence, impulse).
         self._scheduled: list[tuple[float, int, np.ndarray]] = []
@@ -359,8 +370,24 @@ class DynamicsNode(Node):
         elapsed = self._step * self._dt / scale if scale > 0.0 else 0.0
         self._wall_start = time.monotonic() - elapsed
 
-    def _on_timer(self) -> None:
+    def _held(self) -> bool:
+        """Paused, or still waiting for subscribers to match (then pacing restarts
+        when they have, so time does not jump)."""
         if self._values["paused"]:
+            return True
+        wanted = int(self._values["wait_for_subscribers"])
+        if wanted > 0 and self._step == 0:
+            if self._state_pub.get_subscription_count() < wanted:
+                self._waiting = True
+                return True
+            if self._waiting:
+                self._waiting = False
+                self._anchor_pacing()
+                self.get_logger().info(f"{wanted} subscriber(s) matched: time starts")
+        return False
+
+    def _on_timer(self) -> None:
+        if self._held():
             return
         scale = float(self._values["time_scale"])
         budget = int(self._values["max_steps_per_tick"])
@@ -391,7 +418,7 @@ class DynamicsNode(Node):
         if not math.isfinite(now):
             self._count_rejected("non-finite /clock")
             return
-        if self._values["paused"]:
+        if self._held():
             return
         if self._clock_origin is None:
             self._clock_origin = now
