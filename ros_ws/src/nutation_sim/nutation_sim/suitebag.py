@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from nutation_sim.bag import BagWriter, Qos, SchemaStore, write_run_info
 from nutation_sim.core.analytic import Prediction
 from nutation_sim.core.integrator import InitialState, Trajectory
-from nutation_sim.core.params import DamperParameters
+from nutation_sim.core.params import MODEL_IDS, DamperParameters
 
 __all__ = [
     "DAMPER_STATE",
@@ -76,7 +76,6 @@ SUITE_QOS: dict[str, Qos] = {
     "decay_prediction": Qos.latched(),
     "decay_estimate": Qos(depth=10),
 }
-MODEL_IDS = {"paper": 0, "coupled": 1}
 
 FloatArray = NDArray[np.float64]
 
@@ -104,12 +103,6 @@ def run_parameters(
     out["initial.y"] = initial.y
     out["initial.y_dot"] = initial.y_dot
     return out
-
-
-def _finite_or(value: float | None, default: float = 0.0) -> float:
-    if value is None or not math.isfinite(value):
-        return default
-    return float(value)
 
 
 class SuiteMessages:
@@ -223,24 +216,14 @@ class SuiteMessages:
 
     def prediction(self, ns: int, prediction: Prediction, frame_id: str = "body") -> bytes:
         """One DecayPrediction, CDR, as nodes/_common.prediction_to_msg fills it."""
-        roots = [complex(z) for z in prediction.roots]
-        nut = prediction.nutation_root
+        fields = prediction.to_message_fields()
+        del fields["parameters"]
+        fields["roots_real"] = np.array(fields["roots_real"], dtype=np.float64)
+        fields["roots_imag"] = np.array(fields["roots_imag"], dtype=np.float64)
         msg = self._prediction(
             header=self.header(ns, frame_id),
-            model=MODEL_IDS[prediction.model],
-            roots_real=np.array([z.real for z in roots], dtype=np.float64),
-            roots_imag=np.array([z.imag for z in roots], dtype=np.float64),
-            nutation_alpha=0.0 if nut is None else float(nut.real),
-            nutation_frequency=0.0 if nut is None else float(nut.imag),
-            stable=bool(prediction.stable),
-            has_t_hat=prediction.t_hat is not None and math.isfinite(prediction.t_hat),
-            t_hat=_finite_or(prediction.t_hat),
-            t_hat_approx=_finite_or(prediction.t_hat_approx),
-            initial_r=_finite_or(prediction.initial_r),
-            y_max_approx=_finite_or(prediction.y_max_approx),
-            omega_n_optimal=_finite_or(prediction.omega_n_optimal),
-            spin_axis_offset=_finite_or(prediction.spin_axis_offset),
             parameters=self.parameters_msg(prediction.parameters),
+            **fields,
         )
         return self.serialize(msg, DECAY_PREDICTION)
 

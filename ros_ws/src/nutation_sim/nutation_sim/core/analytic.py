@@ -44,7 +44,7 @@ from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
 from nutation_sim.core.models import angular_momentum_body, model_constants
-from nutation_sim.core.params import DamperParameters, Model, check_model
+from nutation_sim.core.params import MODEL_IDS, DamperParameters, Model, check_model
 from nutation_sim.errors import ParameterError
 
 __all__ = [
@@ -690,6 +690,32 @@ class Prediction:
     parameters: DamperParameters
     t_hat_paper: float | None = None
     nutation_frequency: float = field(default=0.0)
+
+    def to_message_fields(self) -> dict[str, Any]:
+        """The fields of nutation_msgs/DecayPrediction except its header, with
+        ``parameters`` as DamperParameters message fields. A message cannot carry
+        None and must never carry NaN: absent values are 0 with their flag false."""
+
+        def finite_or_zero(value: float | None) -> float:
+            return float(value) if value is not None and math.isfinite(value) else 0.0
+
+        nut = self.nutation_root
+        return {
+            "model": MODEL_IDS[self.model],
+            "roots_real": [float(z.real) for z in self.roots],
+            "roots_imag": [float(z.imag) for z in self.roots],
+            "nutation_alpha": 0.0 if nut is None else float(nut.real),
+            "nutation_frequency": 0.0 if nut is None else float(nut.imag),
+            "stable": bool(self.stable),
+            "has_t_hat": self.t_hat is not None and math.isfinite(self.t_hat),
+            "t_hat": finite_or_zero(self.t_hat),
+            "t_hat_approx": finite_or_zero(self.t_hat_approx),
+            "initial_r": finite_or_zero(self.initial_r),
+            "y_max_approx": finite_or_zero(self.y_max_approx),
+            "omega_n_optimal": finite_or_zero(self.omega_n_optimal),
+            "spin_axis_offset": finite_or_zero(self.spin_axis_offset),
+            "parameters": self.parameters.to_message_fields(),
+        }
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: complex numbers as [re, im], parameters by field name."""

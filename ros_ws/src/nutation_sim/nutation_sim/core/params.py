@@ -50,6 +50,8 @@ Model = Literal["paper", "coupled"]
 MOUNTS: tuple[str, ...] = ("pivot", "free")
 #: nutation_msgs/DamperParameters MOUNT_* ids.
 MOUNT_IDS: dict[str, int] = {"pivot": 0, "free": 1}
+#: nutation_msgs MODEL_* ids.
+MODEL_IDS: dict[str, int] = {"paper": 0, "coupled": 1}
 MOUNT_NAMES: dict[int, Mount] = {0: "pivot", 1: "free"}
 MODELS: tuple[str, ...] = ("paper", "coupled")
 

@@ -24,11 +24,24 @@ from rcl_interfaces.msg import (
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from nutation_sim.core.params import MODEL_IDS
 from nutation_sim.errors import NutationSimError
 
 EXIT_OK = 0
 EXIT_BAD_PARAMETERS = 2
+
+# The suite's shared QoS: the latched decay_prediction, and damper_state deep enough
+# that a recorder or estimator briefly descheduled on a busy machine catches up
+# instead of losing states (213 B each: 1000 of them is nothing).
+LATCHED = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+STATE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST)
 
 # Bounds used where a parameter has no physical upper limit: finite, so that
 # rclpy's range check also rejects inf (and NaN, which fails every comparison).
@@ -150,7 +163,6 @@ def run_node(
 
 # --- conversions between the core's objects and nutation_msgs ----------------
 
-MODEL_IDS = {"paper": 0, "coupled": 1}
 MODEL_NAMES = {v: k for k, v in MODEL_IDS.items()}
 
 
@@ -172,34 +184,15 @@ def parameters_from_msg(msg: Any) -> Any:
     return DamperParameters.from_message_fields(fields)
 
 
-def _finite_or(value: float | None, default: float = 0.0) -> float:
-    if value is None or not math.isfinite(value):
-        return default
-    return float(value)
-
-
 def prediction_to_msg(prediction: Any, stamp: TimeMsg, frame_id: str = "") -> Any:
-    """core Prediction -> nutation_msgs/DecayPrediction. Absent values become 0 with
-    their flag false: a message never carries NaN."""
+    """core Prediction -> nutation_msgs/DecayPrediction (never NaN: see
+    Prediction.to_message_fields)."""
     from nutation_msgs.msg import DecayPrediction
 
-    msg = DecayPrediction()
+    fields = prediction.to_message_fields()
+    parameters = parameters_to_msg(prediction.parameters)
+    del fields["parameters"]
+    msg = DecayPrediction(parameters=parameters, **fields)
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
-    msg.model = MODEL_IDS[prediction.model]
-    roots = [complex(z) for z in prediction.roots]
-    msg.roots_real = [float(z.real) for z in roots]
-    msg.roots_imag = [float(z.imag) for z in roots]
-    nut = complex(prediction.nutation_root)
-    msg.nutation_alpha = float(nut.real)
-    msg.nutation_frequency = float(nut.imag)
-    msg.stable = bool(prediction.stable)
-    msg.has_t_hat = prediction.t_hat is not None and math.isfinite(prediction.t_hat)
-    msg.t_hat = _finite_or(prediction.t_hat)
-    msg.t_hat_approx = _finite_or(prediction.t_hat_approx)
-    msg.initial_r = _finite_or(prediction.initial_r)
-    msg.y_max_approx = _finite_or(prediction.y_max_approx)
-    msg.omega_n_optimal = _finite_or(prediction.omega_n_optimal)
-    msg.spin_axis_offset = _finite_or(getattr(prediction, "spin_axis_offset", None))
-    msg.parameters = parameters_to_msg(prediction.parameters)
     return msg

@@ -50,10 +50,6 @@ from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
     qos_profile_sensor_data,
 )
 from rosgraph_msgs.msg import Clock
@@ -61,10 +57,12 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from nutation_sim.core import InitialState, Simulator, predict
+from nutation_sim.core.params import MODEL_IDS
 from nutation_sim.errors import NutationSimError
 from nutation_sim.nodes._common import (
-    MODEL_IDS,
+    LATCHED,
     MODEL_NAMES,
+    STATE_QOS,
     float_descriptor,
     int_descriptor,
     parameters_from_msg,
@@ -81,16 +79,6 @@ from nutation_sim.paramfile import parameters_from_mapping
 STATUS_END_STOP = DamperState.STATUS_END_STOP
 STATUS_INPUT_REJECTED = DamperState.STATUS_INPUT_REJECTED
 STATUS_TORQUE_ACTIVE = DamperState.STATUS_TORQUE_ACTIVE
-
-LATCHED = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-# Deep enough that a recorder or estimator briefly descheduled on a busy machine
-# catches up instead of losing states (213 B each: 1000 of them is nothing).
-STATE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST)
 
 
 @dataclass(frozen=True)

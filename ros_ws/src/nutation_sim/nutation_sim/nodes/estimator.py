@@ -48,7 +48,6 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
-    DurabilityPolicy,
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
@@ -66,6 +65,8 @@ from nutation_sim.estimation import (
     fit_decay,
 )
 from nutation_sim.nodes._common import (
+    LATCHED,
+    STATE_QOS,
     all_finite,
     float_descriptor,
     int_descriptor,
@@ -77,13 +78,6 @@ from nutation_sim.nodes._common import (
 )
 
 INPUTS = ("damper_state", "imu")
-LATCHED = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-STATE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST)
 # Best effort matches reliable and best-effort IMU publishers; the deeper queue than
 # qos_profile_sensor_data's 5 rides out a busy executor (e.g. a batch fit).
 IMU_QOS = QoSProfile(
