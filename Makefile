@@ -31,10 +31,10 @@ setup-basilisk:
 	@bash scripts/setup.sh $(ROS) --basilisk
 
 demo: setup
-	@$(ENV) python -m nutation_sim.demo --out $(OUT)/demo
+	@$(ENV) python -m nutation_sim demo --out $(OUT)/demo
 
 lint: setup
-	@$(ENV) ruff check ros_ws/src tests benchmarks scripts && ruff format --check ros_ws/src tests benchmarks scripts
+	@$(ENV) ruff check ros_ws/src tests benchmarks scripts studies && ruff format --check ros_ws/src tests benchmarks scripts studies
 
 typecheck: setup
 	@$(ENV) mypy $(MYPY_ARGS) ros_ws/src/nutation_sim/nutation_sim
@@ -43,8 +43,8 @@ pytest: setup
 	@$(ENV) python -m pytest $(PYTEST_ARGS)
 
 test: setup
-	@$(ENV) ruff check ros_ws/src tests benchmarks scripts
-	@$(ENV) ruff format --check ros_ws/src tests benchmarks scripts
+	@$(ENV) ruff check ros_ws/src tests benchmarks scripts studies
+	@$(ENV) ruff format --check ros_ws/src tests benchmarks scripts studies
 	@$(ENV) mypy $(MYPY_ARGS) ros_ws/src/nutation_sim/nutation_sim
 	@$(ENV) python -m pytest $(PYTEST_ARGS)
 

@@ -24,9 +24,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from nutation_sim.config.shipped import spin_table
 from nutation_sim.core.effector import BodyMotionSample, RailEffector, SliderConfig, Wrench
 from nutation_sim.core.rigid_body import RigidBody
-from nutation_sim.cosim_run import spin_table
 from nutation_sim.hosts.basilisk import BasiliskPlant, BasiliskUnavailableError, HubSpec
 
 STEP = 1e-3

@@ -26,8 +26,9 @@ from typing import Any
 from nutation_msgs.msg import DamperState
 from sensor_msgs.msg import Imu
 
+from nutation_sim.config.shipped import installed_paths
 from nutation_sim.nodes._common import STATE_QOS
-from nutation_sim.processes import GraphSession, installed_paths
+from nutation_sim.orchestration.processes import GraphSession
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "ros_ws" / "src" / "nutation_sim" / "config" / "spin_table.yaml"

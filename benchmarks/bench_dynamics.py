@@ -26,9 +26,9 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core import Simulator
 from nutation_sim.nodes.dynamics import DynamicsNode
-from nutation_sim.paramfile import load_parameters
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "ros_ws" / "src" / "nutation_sim" / "config" / "spin_table.yaml"

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import RK45, solve_ivp
 
+from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core import InitialState, Simulator
-from nutation_sim.paramfile import load_parameters
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "ros_ws" / "src" / "nutation_sim" / "config" / "spin_table.yaml"

@@ -19,7 +19,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 def test_demo_runs_the_suite_records_and_compares(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     proc = subprocess.run(
-        [sys.executable, "-m", "nutation_sim.demo", "--out", str(out), "--duration", "8"],
+        [sys.executable, "-m", "nutation_sim", "demo", "--out", str(out), "--duration", "8"],
         capture_output=True,
         text=True,
         timeout=300,
@@ -51,7 +51,7 @@ def test_demo_runs_the_suite_records_and_compares(tmp_path: Path) -> None:
     assert topics["/decay_estimate"] >= 1
     # The whole run is in the bag, without a gap: every 5 ms state from t = 0 to
     # past the end (8 s).
-    from nutation_sim.bag import read_body_rates
+    from nutation_sim.suite import read_body_rates
 
     t, _, _, _ = read_body_rates(out / "bag", "/damper_state")
     assert t[0] == pytest.approx(0.005, abs=1e-9)

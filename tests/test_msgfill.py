@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from nutation_sim.msgfill import (
+from nutation_sim.suite.msgfill import (
     LINEAR_ACCELERATION_COVARIANCE,
     ORIENTATION_COVARIANCE,
     fill_damper_state,
@@ -94,7 +94,7 @@ def test_rclpy_and_offline_messages_serialise_identically() -> None:
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Imu
 
-    from nutation_sim.suitebag import SuiteMessages
+    from nutation_sim.suite.writer import SuiteMessages
 
     ns = 12_345_678_901
     offline = SuiteMessages()

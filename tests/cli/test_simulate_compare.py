@@ -13,17 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nutation_sim.bag import (
-    BagReader,
-    read_body_rates,
-    read_damper_states,
-    read_rates,
-    read_run_info,
-    read_stored_run,
-)
+from nutation_sim.bag import BagReader, read_run_info
 from nutation_sim.cli import main as cli_main
+from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core import predict
-from nutation_sim.paramfile import load_parameters
+from nutation_sim.suite import read_body_rates, read_damper_states, read_rates, read_stored_run
 
 SRC = Path(__file__).resolve().parents[2] / "ros_ws" / "src" / "nutation_sim"
 SPIN_TABLE = SRC / "config" / "spin_table.yaml"
@@ -190,7 +184,7 @@ def test_compare_plots_and_report(
 
 def test_bag_without_run_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from nutation_sim.core import InitialState, simulate
-    from nutation_sim.suitebag import SuiteBagWriter
+    from nutation_sim.suite.writer import SuiteBagWriter
 
     params, model, _ = load_parameters(SPIN_TABLE)
     traj = simulate(params, model, InitialState(r=0.3), duration=6.0, rate=100.0)
@@ -213,7 +207,7 @@ def test_wall_clock_stamps(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     import dataclasses
 
     from nutation_sim.core import InitialState, simulate
-    from nutation_sim.suitebag import write_trajectory_bag
+    from nutation_sim.suite.writer import write_trajectory_bag
 
     params, model, _ = load_parameters(SPIN_TABLE)
     initial = InitialState(r=0.3)
@@ -249,7 +243,7 @@ def test_namespaced_topics(bags: dict[str, Path], capsys: pytest.CaptureFixture[
 
 
 def test_reader_drops_duplicates_and_non_finite(tmp_path: Path) -> None:
-    from nutation_sim.suitebag import SuiteBagWriter
+    from nutation_sim.suite.writer import SuiteBagWriter
 
     bag = tmp_path / "messy"
     stamps = [0, 10, 10, 20, 30, 40, 5]  # one duplicate, one out of order

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from nutation_sim.cli import main as cli_main
+from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core import DamperParameters, InitialState, predict, simulate
-from nutation_sim.paramfile import load_parameters
 
 SRC = Path(__file__).resolve().parents[2] / "ros_ws" / "src" / "nutation_sim"
 SPIN_TABLE = SRC / "config" / "spin_table.yaml"

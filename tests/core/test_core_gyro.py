@@ -9,6 +9,7 @@ import allantools
 import numpy as np
 import pytest
 
+from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core.attitude import rotate
 from nutation_sim.core.gyro import (
     Gyro,
@@ -20,7 +21,6 @@ from nutation_sim.core.gyro import (
 )
 from nutation_sim.core.integrator import InitialState, Simulator
 from nutation_sim.errors import ParameterError
-from nutation_sim.paramfile import load_parameters
 
 SPIN_TABLE = Path(__file__).resolve().parents[2] / "ros_ws/src/nutation_sim/config/spin_table.yaml"
 

@@ -7,9 +7,13 @@ from pathlib import Path
 
 import pytest
 
+from nutation_sim.config.paramfile import (
+    load_parameter_file,
+    load_parameters,
+    parameters_from_mapping,
+)
 from nutation_sim.core import predict
 from nutation_sim.errors import InputFileError, ParameterError
-from nutation_sim.paramfile import load_parameter_file, load_parameters, parameters_from_mapping
 
 CONFIGS = ["spin_table.yaml", "fig3.yaml", "fig4.yaml", "fig5.yaml"]
 

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core import DamperParameters, InitialState, Telemetry, simulate
 from nutation_sim.core.attitude import rotate
 from nutation_sim.core.telemetry import COLUMNS, MissingColumnError
 from nutation_sim.errors import ParameterError
-from nutation_sim.paramfile import load_parameters
 
 SPIN_TABLE = Path(__file__).resolve().parents[2] / "ros_ws/src/nutation_sim/config/spin_table.yaml"
 

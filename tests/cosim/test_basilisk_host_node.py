@@ -22,8 +22,8 @@ from rclpy.parameter import Parameter
 from ros_harness import Collector, RosHarness
 from sensor_msgs.msg import Imu
 
+from nutation_sim.config.shipped import spin_table
 from nutation_sim.core import InitialState
-from nutation_sim.cosim_run import spin_table
 from nutation_sim.hosts.basilisk import cosimulate_basilisk
 from nutation_sim.nodes._common import STATE_QOS, time_seconds
 

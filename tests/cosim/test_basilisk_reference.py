@@ -19,8 +19,8 @@ import pytest
 from basilisk_support import require_basilisk
 
 from nutation_sim.cli import main as cli_main
+from nutation_sim.config.shipped import spin_table
 from nutation_sim.core import DamperParameters, InitialState, predict, simulate
-from nutation_sim.cosim_run import spin_table
 from nutation_sim.errors import InputFileError, ParameterError
 from nutation_sim.hosts.basilisk import (
     BasiliskReference,

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 from basilisk_support import basilisk_required, require_basilisk
 
-from nutation_sim.report.basilisk_study import (
+from nutation_sim.report.cosim_study import measured_order
+from studies.basilisk_study import (
     CouplingPoint,
     coupling_errors,
     coupling_markdown,
@@ -16,7 +17,6 @@ from nutation_sim.report.basilisk_study import (
     study_points,
     write_report,
 )
-from nutation_sim.report.cosim_study import measured_order
 
 
 def test_missing_basilisk_fails_only_where_required(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -8,7 +8,7 @@ import pytest
 
 from nutation_sim.core import InitialState
 from nutation_sim.core.telemetry import Telemetry
-from nutation_sim.report.comparison import SliderStates, with_slider_states
+from nutation_sim.suite.telemetry import SliderStates, with_slider_states
 
 STEP = 1e-3
 

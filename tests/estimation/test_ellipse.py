@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 from estimation_signals import ALPHA, OMEGA
 
-from nutation_sim import core, paramfile
+from nutation_sim import core
+from nutation_sim.config import paramfile
 from nutation_sim.estimation import DecayFit, FitStatus, OnlineDecayEstimator, fit_decay
 
 LN10 = math.log(10.0)

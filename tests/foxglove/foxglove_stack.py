@@ -178,9 +178,9 @@ def assert_complete(decoded: Decoded, bag: Path) -> dict[str, int]:
 def write_sim_bag(bag: Path, store: Any, duration: float = 2.0) -> None:
     """A simulated run written through SuiteBagWriter with ``store``'s schemas, as
     `simulate` writes one."""
+    from nutation_sim.config.paramfile import load_parameters
     from nutation_sim.core import InitialState, predict, simulate
-    from nutation_sim.paramfile import load_parameters
-    from nutation_sim.suitebag import SuiteBagWriter
+    from nutation_sim.suite.writer import SuiteBagWriter
 
     params, model, _ = load_parameters(CONFIG / "spin_table.yaml", "dynamics")
     initial = InitialState(q=0.0, r=0.2, y=0.0, y_dot=0.0)

@@ -151,7 +151,7 @@ def test_demo_bag_decodes_in_foxglove(node: str, tmp_path: Path) -> None:
     pytest.importorskip("rclpy", reason="rclpy is not importable (run through `make test`)")
     out = tmp_path / "demo"
     proc = subprocess.run(
-        [sys.executable, "-m", "nutation_sim.demo", "--out", str(out), "--duration", "3"],
+        [sys.executable, "-m", "nutation_sim", "demo", "--out", str(out), "--duration", "3"],
         capture_output=True,
         text=True,
         timeout=300,
@@ -175,7 +175,7 @@ def test_demo_bag_decodes_in_foxglove(node: str, tmp_path: Path) -> None:
     assert any(all(e[k] == seen[k] for k in keys) for e in estimates), seen
     imu = decoded.messages["/imu"][-1]["message"]
     sigma2 = imu["angular_velocity_covariance"][0]
-    # REP 145 variance of the demo's flight-like gyro (nutation_sim.demo.DEMO_GYRO): its
+    # REP 145 variance of the demo's flight-like gyro (orchestration.demo.DEMO_GYRO): its
     # white noise at 200 Hz, the Gauss-Markov bias's stationary sigma^2 and the
     # quantization's LSB^2 / 12.
     white, bias_instability, lsb = (1e-3 * math.sqrt(200.0)) ** 2, 1.26e-4, 2.18e-4

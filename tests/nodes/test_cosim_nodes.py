@@ -17,9 +17,9 @@ from ros_harness import Collector, RosHarness
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
+from nutation_sim.config.shipped import spin_table
 from nutation_sim.core import simulate
 from nutation_sim.core.telemetry import Telemetry
-from nutation_sim.cosim_run import spin_table
 from nutation_sim.nodes._common import STATE_QOS, time_msg, time_seconds
 from nutation_sim.nodes.damper import DamperNode
 from nutation_sim.nodes.host import HostNode

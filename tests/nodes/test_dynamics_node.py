@@ -260,7 +260,7 @@ def test_non_finite_torque_rejected_and_flagged(ros: RosHarness) -> None:
 
 
 def test_node_defaults_equal_spin_table_config(ros: RosHarness, repo_root) -> None:
-    from nutation_sim.paramfile import load_parameter_file
+    from nutation_sim.config.paramfile import load_parameter_file
 
     config = load_parameter_file(
         repo_root / "ros_ws/src/nutation_sim/config/spin_table.yaml", "dynamics"

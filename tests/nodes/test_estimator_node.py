@@ -496,9 +496,9 @@ def test_prior_from_an_asymmetric_prediction(ros: RosHarness) -> None:
     """Issue 11.4: the estimator's prior nutation frequency for an asymmetric body is
     the prediction's nutation root (DecayPrediction.nutation_frequency), not the
     paper's p (sigma - 1), and its inertia keeps Iz != Iy."""
+    from nutation_sim.config.paramfile import load_parameters
     from nutation_sim.core import predict
     from nutation_sim.nodes._common import prediction_to_msg
-    from nutation_sim.paramfile import load_parameters
 
     params = load_parameters(
         Path(__file__).parents[2] / "ros_ws/src/nutation_sim/config/spin_table.yaml"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from nutation_sim.cosim_run import spin_table
+from nutation_sim.config.shipped import spin_table
 from nutation_sim.report.cosim_study import coupling_study, measured_order, study_markdown
 
 TABLE, TABLE_INITIAL = spin_table()  # config/spin_table.yaml, free, M = 20 kg

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core import (
     DamperParameters,
     InitialState,
@@ -18,7 +19,6 @@ from nutation_sim.core import (
     simulate,
 )
 from nutation_sim.core.analytic import dynamic_groups
-from nutation_sim.paramfile import load_parameters
 from nutation_sim.report.comparison import (
     compare_telemetry,
     detect_impulses,

@@ -13,14 +13,15 @@ Reading::
         for topic, type_name, log_time_ns, data in bag.messages(raw=False):
             ...
 
-``bag_info(path)`` describes a bag (never failing on a damaged one),
-``recover_bag(path)`` rewrites what a killed recorder left, and ``read_telemetry``
-and its siblings turn a suite bag into arrays. Every error is a :class:`BagError`;
-the few subclasses (see :mod:`nutation_sim.bag.errors`) each call for a different
-remedy.
+``bag_info(path)`` describes a bag (never failing on a damaged one) and
+``recover_bag(path)`` rewrites what a killed recorder left. Turning the suite's own
+topics into arrays is :mod:`nutation_sim.suite`'s job, on top of this layer.
+
+Every error is a :class:`BagError`; the few subclasses (see
+:mod:`nutation_sim.bag.errors`) each call for a different remedy.
 
 This is the whole public API. The types these functions return (``TopicInfo``,
-``BagMessage``, ``RecoveryReport``, ``RunInfo``, ``StoredRun``...) live in the
+``BagMessage``, ``RecoveryReport``, ``RunInfo``...) live in the
 modules that define them; ``_mcap`` (the MCAP records, file writer and file
 reader) is internal.
 """
@@ -34,8 +35,6 @@ from nutation_sim.bag.errors import (
     BagTruncatedError,
     BagUsageError,
     BagWriteError,
-    RunInfoError,
-    TelemetryTopicError,
     UnknownTypeError,
     UnsupportedStorageError,
 )
@@ -45,14 +44,6 @@ from nutation_sim.bag.reader import BagReader
 from nutation_sim.bag.recover import recover_bag
 from nutation_sim.bag.runinfo import read_run_info, write_run_info
 from nutation_sim.bag.schemas import SchemaStore, normalize_type_name
-from nutation_sim.bag.telemetry import (
-    read_body_rates,
-    read_damper_states,
-    read_rates,
-    read_stored_run,
-    read_telemetry,
-    require_stored_run,
-)
 from nutation_sim.bag.writer import BagWriter
 
 __all__ = [
@@ -68,20 +59,12 @@ __all__ = [
     "BagWriteError",
     "BagWriter",
     "Qos",
-    "RunInfoError",
     "SchemaStore",
-    "TelemetryTopicError",
     "UnknownTypeError",
     "UnsupportedStorageError",
     "bag_info",
     "normalize_type_name",
-    "read_body_rates",
-    "read_damper_states",
-    "read_rates",
     "read_run_info",
-    "read_stored_run",
-    "read_telemetry",
     "recover_bag",
-    "require_stored_run",
     "write_run_info",
 ]

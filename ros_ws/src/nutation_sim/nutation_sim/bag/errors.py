@@ -20,11 +20,6 @@ exist where the remedy differs:
 * :class:`BagWriteError`: the disk refused (full, permission, I/O); complete
   chunks are kept. Free space, then ``bag recover``.
 * :class:`BagUsageError` (also a ``ValueError``): the API was called wrongly.
-* :class:`TelemetryTopicError`: no usable telemetry topic (none of a telemetry
-  type, not the one named, of a wrong type, ambiguous, or without a usable
-  sample). Name the topic (``--topic``).
-* :class:`RunInfoError`: the bag stores no run parameters, or invalid ones. Give
-  them (a parameter file).
 
 Exceptions of the libraries underneath (``struct.error``, zstd errors, YAML errors,
 ``OSError``) are translated where the bag layer knows which file and which byte
@@ -46,8 +41,6 @@ __all__ = [
     "BagTruncatedError",
     "BagUsageError",
     "BagWriteError",
-    "RunInfoError",
-    "TelemetryTopicError",
     "UnknownTypeError",
     "UnsupportedStorageError",
 ]
@@ -112,12 +105,3 @@ class BagWriteError(BagError):
 
 class BagUsageError(BagError, ValueError):
     """The bag API was called wrongly (unknown topic, write after finish, bad value)."""
-
-
-class TelemetryTopicError(BagError):
-    """No usable telemetry topic: none of a telemetry type, not the named one, one of
-    the wrong type, several candidates (name one), or no message with a usable stamp."""
-
-
-class RunInfoError(BagError):
-    """The bag stores no run info (parameters), or stored run info that is not valid."""

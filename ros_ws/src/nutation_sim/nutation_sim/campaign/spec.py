@@ -73,10 +73,10 @@ import numpy as np
 import yaml
 
 from nutation_sim.campaign.errors import CampaignError
+from nutation_sim.config.paramfile import INITIAL_KEYS, PHYSICS_KEYS, parameters_from_mapping
 from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.params import MODELS, MOUNTS, DamperParameters, Model
 from nutation_sim.errors import NutationSimError, ParameterError
-from nutation_sim.paramfile import INITIAL_KEYS, PHYSICS_KEYS, parameters_from_mapping
 
 __all__ = [
     "DISPERSIBLE",
@@ -474,7 +474,7 @@ def _parse_impulse(body: object, duration: float) -> dict[str, float]:
 
 
 def _base_mapping(doc: Mapping[str, Any], directory: Path) -> dict[str, Any]:
-    from nutation_sim.paramfile import load_parameter_file
+    from nutation_sim.config.paramfile import load_parameter_file
 
     mapping: dict[str, Any] = {}
     if "base" in doc:

@@ -83,7 +83,7 @@ def _check(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     _check(args)
     if args.study is not None:
-        from nutation_sim.cosim_run import shipped_config
+        from nutation_sim.config.shipped import shipped_config
         from nutation_sim.report.cosim_study import write_study
 
         params = args.params or shipped_config()
@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             _print(summary)
         return 0
-    from nutation_sim.cosim_run import CosimSettings, run_cosim
+    from nutation_sim.orchestration.cosim import CosimSettings, run_cosim
 
     settings = CosimSettings(
         host=args.host,

@@ -31,6 +31,7 @@ SUBCOMMAND_MODULES = (
     "bag",
     "montecarlo",
     "cosim",
+    "demo",
 )
 
 EXIT_USAGE = 2

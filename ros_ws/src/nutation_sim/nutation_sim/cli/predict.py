@@ -13,11 +13,11 @@ import json
 import math
 from typing import Any
 
+from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core.analytic import Prediction, predict
 from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.params import DEFAULT_SLIDER_TRAVEL, MODELS, MOUNTS, DamperParameters, Model
 from nutation_sim.errors import ParameterError
-from nutation_sim.paramfile import load_parameters
 
 __all__ = [
     "add_parameter_arguments",

@@ -1,6 +1,6 @@
 """``nutation-sim simulate``: run either model without ROS and record a suite bag.
 
-The bag has exactly the recorder node's layout (:mod:`nutation_sim.suitebag`):
+The bag has exactly the recorder node's layout (:mod:`nutation_sim.suite.writer`):
 ``/damper_state`` and ``/imu`` at every output step, ``/decay_prediction`` once at
 t = 0 with latched QoS, and the run info (parameters, model, initial state, analytic
 prediction). Impulses (``--impulse T:X,Y,Z``, body axes) reproduce the paper's spin-table
@@ -229,7 +229,7 @@ def _print_summary(summary: dict[str, Any], prediction: Prediction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, write the bag and print a summary; returns the exit code."""
-    from nutation_sim.suitebag import write_trajectory_bag
+    from nutation_sim.suite.writer import write_trajectory_bag
 
     params, model, initial, _ = parameters_from_args(args)
     scenario = _scenario_from_args(args)

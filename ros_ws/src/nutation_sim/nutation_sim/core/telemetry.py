@@ -2,7 +2,7 @@
 
 Every producer and consumer of telemetry in the suite uses this one columnar type:
 :func:`~nutation_sim.core.integrator.simulate` returns it, the bag reader
-(:func:`nutation_sim.bag.read_telemetry`) returns it, and ``fit``, ``compare``, the
+(:func:`nutation_sim.suite.read_telemetry`) returns it, and ``fit``, ``compare``, the
 reports and the benchmarks take it.
 
 Columns are numpy arrays with one row per sample (N samples, sorted by time). Units,

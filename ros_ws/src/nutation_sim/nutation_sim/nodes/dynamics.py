@@ -51,10 +51,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
+from nutation_sim.config.paramfile import parameters_from_mapping
 from nutation_sim.core import InitialState, Simulator, predict
 from nutation_sim.core.params import MODEL_IDS
 from nutation_sim.errors import NutationSimError
-from nutation_sim.msgfill import fill_damper_state, fill_imu, init_damper_state, init_imu
 from nutation_sim.nodes._common import (
     LATCHED,
     MODEL_NAMES,
@@ -67,7 +67,7 @@ from nutation_sim.nodes._common import (
 )
 from nutation_sim.nodes._imu import IMU_NAMES, IMU_PARAMETERS, imu_stream
 from nutation_sim.nodes._parameters import NodeParameters, Param
-from nutation_sim.paramfile import parameters_from_mapping
+from nutation_sim.suite.msgfill import fill_damper_state, fill_imu, init_damper_state, init_imu
 
 # Status bits of nutation_msgs/DamperState.
 STATUS_END_STOP = DamperState.STATUS_END_STOP

@@ -67,7 +67,6 @@ from nutation_sim.estimation import (
     damping_time_std,
     fit_decay,
 )
-from nutation_sim.msgfill import fill_prediction_check
 from nutation_sim.nodes._common import (
     LATCHED,
     STATE_QOS,
@@ -77,6 +76,7 @@ from nutation_sim.nodes._common import (
     time_seconds,
 )
 from nutation_sim.nodes._parameters import NodeParameters, Param
+from nutation_sim.suite.msgfill import fill_prediction_check
 
 INPUTS = ("damper_state", "imu")
 # Best effort matches reliable and best-effort IMU publishers; the deeper queue than

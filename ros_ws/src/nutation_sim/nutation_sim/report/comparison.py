@@ -23,7 +23,6 @@ it without the CLI or a bag).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +31,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from nutation_sim.bag.telemetry import DAMPER_STATE_TYPE
 from nutation_sim.core.analytic import (
     LN10,
     Prediction,
@@ -49,31 +47,23 @@ from nutation_sim.core.params import DamperParameters
 from nutation_sim.core.telemetry import Telemetry
 from nutation_sim.errors import EstimationError, ParameterError
 from nutation_sim.estimation import DecayFit, fit_decay
+from nutation_sim.suite.telemetry import DAMPER_STATE_TYPE, sibling_state_topic
 
 __all__ = [
     "PAPER_ONLY",
     "SCENARIO_KEY",
-    "SLIDER_STATE_TYPE",
     "TRANSIENT_DECADES",
     "Comparison",
-    "SliderStates",
     "compare_bag",
     "compare_telemetry",
     "detect_impulses",
     "linear_state_response",
-    "read_slider_states",
     "transient_skip",
-    "with_slider_states",
 ]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-#: The co-simulated slider's state (the ``damper`` node's ``slider_state``).
-SLIDER_STATE_TYPE = "nutation_msgs/msg/SliderState"
-#: A slider state stamped up to this much after a rate sample still belongs to it
-#: (stamps are rounded to whole nanoseconds on both sides) [ns].
-_STAMP_TOLERANCE_NS = 1000
 
 #: custom_data key where ``simulate`` stores its scenario (impulse times...).
 SCENARIO_KEY = "nutation_sim.scenario"
@@ -609,14 +599,6 @@ def _not_applicable(paper_reason: str | None) -> dict[str, str]:
     return {name: why for name in PAPER_ONLY}
 
 
-def read_telemetry(path: Path | str, topic: str | None = None) -> Telemetry:
-    """Telemetry from a bag: every DamperState field, or rates and attitude of an Imu
-    (:func:`nutation_sim.bag.read_telemetry`)."""
-    from nutation_sim.bag import read_telemetry as read_bag_telemetry
-
-    return read_bag_telemetry(path, topic)
-
-
 def _scenario_impulses(path: Path | str) -> list[float] | None:
     import json
 
@@ -656,8 +638,14 @@ def compare_bag(
         skip_transient, end, modes, bias: as for :func:`compare_telemetry`.
         detect: find impulses from the rates even when the bag's scenario lists them.
     """
-    from nutation_sim.bag import read_rates, require_stored_run
-    from nutation_sim.paramfile import load_parameters
+    from nutation_sim.config.paramfile import load_parameters
+    from nutation_sim.suite.telemetry import (
+        read_rates,
+        read_slider_states,
+        read_telemetry,
+        require_stored_run,
+        with_slider_states,
+    )
 
     telemetry = read_telemetry(path, topic)
     if params_file is not None:
@@ -678,7 +666,7 @@ def compare_bag(
     impulse_source = "scenario"
     if impulses is None and telemetry.type != DAMPER_STATE_TYPE:
         # A noisy gyro hides small jumps; the DamperState next to it has none.
-        truth = _sibling_state_topic(path, telemetry.topic)
+        truth = sibling_state_topic(path, telemetry.topic)
         if truth is not None:
             rates = read_rates(path, truth)
             impulses = detect_impulses(rates.t, rates.need("p"), rates.q, rates.r)
@@ -704,116 +692,6 @@ def compare_bag(
         time_origin=origin,
         bias=bias,
     )
-
-
-@dataclass(frozen=True)
-class SliderStates:
-    """A bag's nutation_msgs/SliderState topic, sorted by stamp (repeated stamps and
-    non-finite samples dropped), SI units.
-
-    Attributes: topic; t: stamps, the end of each lockstep interval [s]; position y
-    [m]; velocity y' [m/s]; contact (CONTACT_*); contact_count: end-stop impacts
-    since start or reset [1]; status: SliderState's STATUS_* bits; rejected, held,
-    resets: the damper's counters in the last message logged [1].
-    """
-
-    topic: str
-    t: FloatArray
-    position: FloatArray
-    velocity: FloatArray
-    contact: IntArray
-    contact_count: IntArray
-    status: IntArray
-    rejected: int
-    held: int
-    resets: int
-
-
-def _slider_topic(reader: Any, beside: str | None) -> str | None:
-    names = [t.name for t in reader.topics if t.type == SLIDER_STATE_TYPE]
-    if beside is None:
-        return names[0] if names else None
-    namespace = beside.rsplit("/", 1)[0]
-    found = [n for n in names if n.rsplit("/", 1)[0] == namespace]
-    return found[0] if len(found) == 1 else None
-
-
-def read_slider_states(path: Path | str, beside: str | None = None) -> SliderStates | None:
-    """The SliderState topic of the bag at ``path``: the one in the namespace of
-    topic ``beside`` (None unless exactly one is), or with ``beside`` None the
-    first. None when there is no such topic or it holds no finite message."""
-    from nutation_sim.bag.reader import BagReader
-
-    with BagReader(path) as reader:
-        topic = _slider_topic(reader, beside)
-        if topic is None:
-            return None
-        rows = [
-            (
-                int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec),
-                m.position, m.velocity, m.contact, m.contact_count, m.status,
-                m.rejected_count, m.held_count, m.reset_count,
-            )
-            for m in (message.data for message in reader.messages([topic], raw=False))
-        ]  # fmt: skip
-    arr = np.array(rows, dtype=np.float64).reshape(-1, 9)
-    ns = np.array([r[0] for r in rows], dtype=np.int64)
-    finite = np.all(np.isfinite(arr[:, 1:3]), axis=1)
-    if not np.any(finite):
-        return None
-    last = arr[-1]
-    ns, arr = ns[finite], arr[finite]
-    _, first = np.unique(ns, return_index=True)  # sorted by stamp, first of a repeat
-    ns, arr = ns[first], arr[first]
-    return SliderStates(
-        topic=topic,
-        t=ns.astype(np.float64) * 1e-9,
-        position=arr[:, 1].copy(),
-        velocity=arr[:, 2].copy(),
-        contact=arr[:, 3].astype(np.int64),
-        contact_count=arr[:, 4].astype(np.int64),
-        status=arr[:, 5].astype(np.int64),
-        rejected=int(last[6]),
-        held=int(last[7]),
-        resets=int(last[8]),
-    )
-
-
-def with_slider_states(
-    tel: Telemetry, slider: SliderStates, initial: InitialState | None = None
-) -> Telemetry:
-    """``tel`` (rates of the same run, absolute stamps [s]) with the columns y [m],
-    y_dot [m/s], contact and contact_count from ``slider``: each sample takes the
-    latest slider state stamped at or before it (the damper stamps t_k + step, the
-    host's imu t_k, so they meet at t_1, t_2, ...); samples before the first slider
-    state take ``initial``'s slider state (y, y_dot; at rest when None), no contact."""
-    ns_tel = np.round(tel.t * 1e9).astype(np.int64)
-    ns_sl = np.round(slider.t * 1e9).astype(np.int64)
-    i = np.searchsorted(ns_sl, ns_tel + _STAMP_TOLERANCE_NS, side="right") - 1
-    before = i < 0
-    j = np.maximum(i, 0)
-    y0, yd0 = (0.0, 0.0) if initial is None else (initial.y, initial.y_dot)
-    return dataclasses.replace(
-        tel,
-        y=np.where(before, y0, slider.position[j]),
-        y_dot=np.where(before, yd0, slider.velocity[j]),
-        contact=np.where(before, 0, slider.contact[j]),
-        contact_count=np.where(before, 0, slider.contact_count[j]),
-    )
-
-
-def _sibling_state_topic(path: Path | str, topic: str) -> str | None:
-    """The DamperState topic in the same namespace as ``topic``, if there is one."""
-    from nutation_sim.bag.reader import BagReader
-
-    namespace = topic.rsplit("/", 1)[0]
-    with BagReader(path) as reader:
-        found = [
-            t.name
-            for t in reader.topics
-            if t.type == DAMPER_STATE_TYPE and t.name.rsplit("/", 1)[0] == namespace
-        ]
-    return found[0] if len(found) == 1 else None
 
 
 def initial_state_at(comparison: Comparison) -> InitialState:

@@ -220,7 +220,7 @@ def write_study(
     ``plot``)."""
     import json
 
-    from nutation_sim.paramfile import load_parameters
+    from nutation_sim.config.paramfile import load_parameters
 
     params, _, initial = load_parameters(params_file, ignore=("step", "duration"))
     mass = body_mass or params.body_mass or 20.0

@@ -1,6 +1,6 @@
 """Issue 12's proof table, rows 1 and 2: the monolithic coupled free-floating model
 against the co-simulation over ROS 2 (built-in ``host`` + ``damper``, separate
-processes, 1 kHz lockstep), at the points of :mod:`nutation_sim.report.basilisk_study`
+processes, 1 kHz lockstep), at the points of :mod:`studies.basilisk_study`
 (the spin table and four others), with columns left for rows 3 (Basilisk host +
 damper) and 4 (Basilisk alone), which ``--hosts builtin,basilisk`` fills in for
 row 3 when the Basilisk extra is installed.
@@ -11,7 +11,7 @@ same way (:func:`nutation_sim.report.comparison.compare_telemetry`, the slider
 transient skipped); row 2 is read back from its bag as ``nutation-sim compare``
 reads it.
 
-    python -m nutation_sim.cosim_table --out out/cosim-table [--points 0,1] [--json]
+    python -m studies.cosim_table --out out/cosim-table [--points 0,1] [--json]
 
 writes ``cosim_table.md``, ``cosim_table.json`` and one bag per point and host.
 """
@@ -31,11 +31,11 @@ import numpy as np
 import yaml
 
 from nutation_sim.core import DamperParameters, InitialState, predict, simulate
-from nutation_sim.cosim_run import CosimSettings, run_cosim
 from nutation_sim.errors import NutationSimError
 from nutation_sim.hosts.basilisk import transient_time
-from nutation_sim.report.basilisk_study import study_points
+from nutation_sim.orchestration.cosim import CosimSettings, run_cosim
 from nutation_sim.report.comparison import compare_telemetry
+from studies.basilisk_study import study_points
 
 __all__ = ["main", "point_yaml", "row_monolithic", "table_markdown"]
 

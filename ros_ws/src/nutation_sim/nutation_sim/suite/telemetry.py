@@ -18,10 +18,10 @@ arrival); samples repeating an earlier stamp and samples with any non-finite val
 are dropped and counted (``Telemetry.duplicates``, ``non_finite``).
 
 Every failure is a :class:`~nutation_sim.errors.BagError` subclass with a one-line
-message, one class per remedy (:mod:`nutation_sim.bag.errors`):
-:class:`~nutation_sim.bag.errors.TelemetryTopicError` (no such topic, none of a
+message, one class per remedy (:mod:`nutation_sim.suite.errors`):
+:class:`~nutation_sim.suite.errors.TelemetryTopicError` (no such topic, none of a
 usable type, one of the wrong type, several candidates, no usable sample: name
-another topic) and :class:`~nutation_sim.bag.errors.RunInfoError` (the stored run
+another topic) and :class:`~nutation_sim.suite.errors.RunInfoError` (the stored run
 is missing or invalid: give the parameters).
 """
 
@@ -36,27 +36,38 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from nutation_sim.bag.errors import RunInfoError, TelemetryTopicError
 from nutation_sim.bag.reader import BagReader, TopicInfo
 from nutation_sim.bag.runinfo import read_run_info
+from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.telemetry import Telemetry
 from nutation_sim.errors import NutationSimError
+from nutation_sim.suite.errors import RunInfoError, TelemetryTopicError
 
 __all__ = [
     "DAMPER_STATE_TYPE",
     "DECAY_PREDICTION_TYPE",
     "IMU_TYPE",
+    "SLIDER_STATE_TYPE",
+    "SliderStates",
     "StoredRun",
     "find_telemetry_topic",
     "read_body_rates",
     "read_damper_states",
     "read_rates",
+    "read_slider_states",
     "read_stored_run",
     "read_telemetry",
     "require_stored_run",
+    "sibling_state_topic",
+    "with_slider_states",
 ]
 
 DAMPER_STATE_TYPE = "nutation_msgs/msg/DamperState"
+#: The co-simulated slider's state (the ``damper`` node's ``slider_state``).
+SLIDER_STATE_TYPE = "nutation_msgs/msg/SliderState"
+#: A slider state stamped up to this much after a rate sample still belongs to it
+#: (stamps are rounded to whole nanoseconds on both sides) [ns].
+_STAMP_TOLERANCE_NS = 1000
 IMU_TYPE = "sensor_msgs/msg/Imu"
 DECAY_PREDICTION_TYPE = "nutation_msgs/msg/DecayPrediction"
 RATE_TYPES = (DAMPER_STATE_TYPE, IMU_TYPE)
@@ -349,7 +360,7 @@ def _from_prediction_topic(reader: BagReader) -> StoredRun | None:
 def read_stored_run(path: Path | str, *, use_prediction_topic: bool = True) -> StoredRun | None:
     """The run a bag stores: its run info, else (``use_prediction_topic``) the first
     DecayPrediction message's parameters; None when it has neither."""
-    from nutation_sim.paramfile import parameters_from_mapping
+    from nutation_sim.config.paramfile import parameters_from_mapping
 
     with BagReader(path) as reader:
         info = read_run_info(reader)
@@ -376,3 +387,113 @@ def require_stored_run(path: Path | str, *, use_prediction_topic: bool = True) -
             + "): give them with --params FILE"
         )
     return run
+
+
+@dataclass(frozen=True)
+class SliderStates:
+    """A bag's nutation_msgs/SliderState topic, sorted by stamp (repeated stamps and
+    non-finite samples dropped), SI units.
+
+    Attributes: topic; t: stamps, the end of each lockstep interval [s]; position y
+    [m]; velocity y' [m/s]; contact (CONTACT_*); contact_count: end-stop impacts
+    since start or reset [1]; status: SliderState's STATUS_* bits; rejected, held,
+    resets: the damper's counters in the last message logged [1].
+    """
+
+    topic: str
+    t: FloatArray
+    position: FloatArray
+    velocity: FloatArray
+    contact: IntArray
+    contact_count: IntArray
+    status: IntArray
+    rejected: int
+    held: int
+    resets: int
+
+
+def _slider_topic(reader: Any, beside: str | None) -> str | None:
+    names = [t.name for t in reader.topics if t.type == SLIDER_STATE_TYPE]
+    if beside is None:
+        return names[0] if names else None
+    namespace = beside.rsplit("/", 1)[0]
+    found = [n for n in names if n.rsplit("/", 1)[0] == namespace]
+    return found[0] if len(found) == 1 else None
+
+
+def read_slider_states(path: Path | str, beside: str | None = None) -> SliderStates | None:
+    """The SliderState topic of the bag at ``path``: the one in the namespace of
+    topic ``beside`` (None unless exactly one is), or with ``beside`` None the
+    first. None when there is no such topic or it holds no finite message."""
+    from nutation_sim.bag.reader import BagReader
+
+    with BagReader(path) as reader:
+        topic = _slider_topic(reader, beside)
+        if topic is None:
+            return None
+        rows = [
+            (
+                int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec),
+                m.position, m.velocity, m.contact, m.contact_count, m.status,
+                m.rejected_count, m.held_count, m.reset_count,
+            )
+            for m in (message.data for message in reader.messages([topic], raw=False))
+        ]  # fmt: skip
+    arr = np.array(rows, dtype=np.float64).reshape(-1, 9)
+    ns = np.array([r[0] for r in rows], dtype=np.int64)
+    finite = np.all(np.isfinite(arr[:, 1:3]), axis=1)
+    if not np.any(finite):
+        return None
+    last = arr[-1]
+    ns, arr = ns[finite], arr[finite]
+    _, first = np.unique(ns, return_index=True)  # sorted by stamp, first of a repeat
+    ns, arr = ns[first], arr[first]
+    return SliderStates(
+        topic=topic,
+        t=ns.astype(np.float64) * 1e-9,
+        position=arr[:, 1].copy(),
+        velocity=arr[:, 2].copy(),
+        contact=arr[:, 3].astype(np.int64),
+        contact_count=arr[:, 4].astype(np.int64),
+        status=arr[:, 5].astype(np.int64),
+        rejected=int(last[6]),
+        held=int(last[7]),
+        resets=int(last[8]),
+    )
+
+
+def with_slider_states(
+    tel: Telemetry, slider: SliderStates, initial: InitialState | None = None
+) -> Telemetry:
+    """``tel`` (rates of the same run, absolute stamps [s]) with the columns y [m],
+    y_dot [m/s], contact and contact_count from ``slider``: each sample takes the
+    latest slider state stamped at or before it (the damper stamps t_k + step, the
+    host's imu t_k, so they meet at t_1, t_2, ...); samples before the first slider
+    state take ``initial``'s slider state (y, y_dot; at rest when None), no contact."""
+    ns_tel = np.round(tel.t * 1e9).astype(np.int64)
+    ns_sl = np.round(slider.t * 1e9).astype(np.int64)
+    i = np.searchsorted(ns_sl, ns_tel + _STAMP_TOLERANCE_NS, side="right") - 1
+    before = i < 0
+    j = np.maximum(i, 0)
+    y0, yd0 = (0.0, 0.0) if initial is None else (initial.y, initial.y_dot)
+    return dataclasses.replace(
+        tel,
+        y=np.where(before, y0, slider.position[j]),
+        y_dot=np.where(before, yd0, slider.velocity[j]),
+        contact=np.where(before, 0, slider.contact[j]),
+        contact_count=np.where(before, 0, slider.contact_count[j]),
+    )
+
+
+def sibling_state_topic(path: Path | str, topic: str) -> str | None:
+    """The DamperState topic in the same namespace as ``topic``, if there is one."""
+    from nutation_sim.bag.reader import BagReader
+
+    namespace = topic.rsplit("/", 1)[0]
+    with BagReader(path) as reader:
+        found = [
+            t.name
+            for t in reader.topics
+            if t.type == DAMPER_STATE_TYPE and t.name.rsplit("/", 1)[0] == namespace
+        ]
+    return found[0] if len(found) == 1 else None

@@ -20,7 +20,7 @@ Messages are serialised by rosbags' typestore built from the very definitions th
 bag's schemas are written from (the ament index, through
 :class:`~nutation_sim.bag.SchemaStore`), so a reader decoding with the bag's own
 schemas always agrees with the writer. DamperState, Imu and DecayEstimate's
-prediction check are filled by :mod:`nutation_sim.msgfill`, the functions the nodes
+prediction check are filled by :mod:`nutation_sim.suite.msgfill`, the functions the nodes
 call, so the bag holds exactly what the nodes publish.
 """
 
@@ -42,7 +42,7 @@ from nutation_sim.core.gyro import GyroSpec, ImuStream, origin_acceleration
 from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.params import MODEL_IDS, DamperParameters
 from nutation_sim.core.telemetry import Telemetry
-from nutation_sim.msgfill import (
+from nutation_sim.suite.msgfill import (
     fill_damper_state,
     fill_imu,
     fill_prediction_check,
@@ -217,7 +217,7 @@ class SuiteMessages:
         status: int = 0,
         frame_id: str = "body",
     ) -> bytes:
-        """One DamperState, CDR, filled by :func:`nutation_sim.msgfill.fill_damper_state`
+        """One DamperState, CDR, filled by :func:`nutation_sim.suite.msgfill.fill_damper_state`
         as the dynamics node fills it."""
         msg = init_damper_state(self._state_msg, model_id=MODEL_IDS[model], frame_id=frame_id)
         fill_damper_state(
@@ -251,7 +251,7 @@ class SuiteMessages:
         linear_acceleration: Sequence[float] | None = None,
     ) -> bytes:
         """One Imu, CDR: true attitude, the given (noisy) rates, covariances as the node
-        (:func:`nutation_sim.msgfill.fill_imu`)."""
+        (:func:`nutation_sim.suite.msgfill.fill_imu`)."""
         msg = self._imu_msg
         if msg.header.frame_id != frame_id:
             init_imu(msg, frame_id=frame_id)

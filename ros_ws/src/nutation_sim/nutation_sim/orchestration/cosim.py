@@ -10,7 +10,6 @@ what ``nutation-sim compare`` runs).
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 from dataclasses import dataclass
@@ -19,52 +18,23 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from nutation_sim.core.integrator import InitialState
-from nutation_sim.core.params import DamperParameters
+from nutation_sim.config.paramfile import load_parameters
+from nutation_sim.config.shipped import DEFAULT_BODY_MASS, installed_paths, shipped_config
 from nutation_sim.errors import ParameterError
-from nutation_sim.paramfile import load_parameters
-from nutation_sim.processes import GraphSession, OrchestrationError, installed_paths
+from nutation_sim.orchestration.processes import GraphSession, OrchestrationError
 
 if TYPE_CHECKING:
-    from nutation_sim.report.comparison import SliderStates
+    from nutation_sim.suite.telemetry import SliderStates
 
 __all__ = [
     "COSIM_TOPICS",
-    "DEFAULT_BODY_MASS",
     "CosimSettings",
     "run_cosim",
-    "shipped_config",
-    "spin_table",
     "summarize_bag",
 ]
 
 #: What the recorder keeps of a co-simulation (relative names).
 COSIM_TOPICS = ("imu", "slider_state", "body_motion", "damper_wrench", "decay_prediction")
-#: Hub mass when the parameter file has none [kg] (the dynamics node's default).
-DEFAULT_BODY_MASS = 20.0
-
-
-def shipped_config(name: str = "spin_table.yaml") -> Path:
-    """The parameter file ``config/<name>`` the package ships: the installed share
-    directory's (found through the ament index), else the source tree's (tests and
-    benchmarks run without a sourced workspace). Raises ParameterError when neither
-    has it."""
-    candidates = [Path(__file__).resolve().parents[1] / "config" / name]
-    with contextlib.suppress(ImportError, LookupError, OSError):  # no ament index
-        candidates.insert(0, installed_paths()[0] / "config" / name)
-    for path in candidates:
-        if path.is_file():
-            return path
-    raise ParameterError(f"config/{name} is neither installed nor in the source tree")
-
-
-def spin_table(body_mass: float = DEFAULT_BODY_MASS) -> tuple[DamperParameters, InitialState]:
-    """The paper's spin-table case as the co-simulation runs it: the shipped
-    ``config/spin_table.yaml`` floating free (``mount: free``) with a hub of
-    ``body_mass`` [kg] (default 20 kg, 83 slider masses), and the file's initial
-    state (r0 = 0.3 rad/s, slider at rest)."""
-    params, _, initial = load_parameters(shipped_config())
-    return params.replace(mount="free", body_mass=float(body_mass)), initial
 
 
 @dataclass(frozen=True)
@@ -234,7 +204,8 @@ def _momentum_drift(comparison: Any, slider: SliderStates) -> float | None:
 def summarize_bag(bag: Path | str) -> dict[str, Any]:
     """compare_bag on a co-simulation bag, plus the damper's counters, |y|max and the
     |H| drift; JSON-ready."""
-    from nutation_sim.report.comparison import SLIDER_STATE_TYPE, compare_bag, read_slider_states
+    from nutation_sim.report.comparison import compare_bag
+    from nutation_sim.suite.telemetry import SLIDER_STATE_TYPE, read_slider_states
 
     comparison = compare_bag(bag)
     slider = read_slider_states(bag)

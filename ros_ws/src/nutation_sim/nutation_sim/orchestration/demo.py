@@ -10,7 +10,7 @@
 4. compares the bag with the analytic prediction (``nutation-sim compare``) and
    writes the report, its JSON and the figures to ``--out``.
 
-    python -m nutation_sim.demo --out out/demo
+    nutation-sim demo --out out/demo
 """
 
 from __future__ import annotations
@@ -20,16 +20,15 @@ import json
 import math
 import os
 import shutil
-import sys
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from nutation_sim.errors import NutationSimError
-from nutation_sim.paramfile import load_parameters
-from nutation_sim.processes import GraphSession, OrchestrationError, installed_paths
+from nutation_sim.config.paramfile import load_parameters
+from nutation_sim.config.shipped import installed_paths, shipped_config
+from nutation_sim.errors import ParameterError
+from nutation_sim.orchestration.processes import GraphSession, OrchestrationError
 
 #: The demo's flight-like gyro besides its white noise (--gyro-noise-density): a MEMS
 #: rate gyro of the Analog Devices ADXRS453 class. From its data sheet (Rev. B, first
@@ -202,37 +201,17 @@ def run_suite(settings: DemoSettings) -> dict[str, Any]:
     }
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="nutation-sim-demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory")
-    parser.add_argument("--params", type=Path, help="parameter YAML (default: spin_table.yaml)")
-    parser.add_argument("--duration", type=float, default=16.0, help="simulated time [s]")
-    parser.add_argument("--impulse-time", type=float, default=1.0, help="impulse time [s]")
-    parser.add_argument(
-        "--initial-r", type=float, default=0.3, help="r just after the impulse [rad/s]"
-    )
-    parser.add_argument("--time-scale", type=float, default=8.0, help="sim s per wall s")
-    parser.add_argument("--rate", type=float, default=200.0, help="output rate [Hz]")
-    parser.add_argument(
-        "--gyro-noise-density",
-        type=float,
-        default=1e-3,
-        help="gyro white noise of the imu topic [rad/s/sqrt(Hz)]",
-    )
-    parser.add_argument("--timeout", type=float, default=60.0, help="discovery timeout [s]")
-    return parser
-
-
-def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
-    parser = _parser()
-    args = parser.parse_args(argv)
+def _check_arguments(args: argparse.Namespace) -> None:
+    """Raise ParameterError for a non-positive or non-finite option, or an impulse
+    at or after the end."""
     for name in ("duration", "impulse_time", "initial_r", "time_scale", "rate", "timeout"):
         value = getattr(args, name)
         if not math.isfinite(value) or value <= 0:
-            parser.error(f"--{name.replace('_', '-')} must be a positive number, got {value}")
+            raise ParameterError(
+                f"--{name.replace('_', '-')} must be a positive number, got {value}"
+            )
     if args.impulse_time >= args.duration:
-        parser.error("--impulse-time must be before the end of --duration")
-    return args
+        raise ParameterError("--impulse-time must be before the end of --duration")
 
 
 def _interval_text(lo: float, hi: float | None) -> str:
@@ -293,42 +272,37 @@ def _report(out: Path, bag: Path, seen: dict[str, Any], gyro_noise_density: floa
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    args = _parse_args(argv)
+def run(args: argparse.Namespace) -> int:
+    """Run the demo with the options of ``nutation-sim demo``
+    (:mod:`nutation_sim.cli.demo`); the exit code (0 when the suite ran and the
+    report was written). Raises NutationSimError on a bad
+    option or a failed run."""
+    _check_arguments(args)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if "ROS_DOMAIN_ID" not in os.environ:
         # 51..100: apart from the tests' 1..50, inside the range Linux DDS ports allow.
         os.environ["ROS_DOMAIN_ID"] = str(51 + os.getpid() % 50)
-    try:
-        share, _ = installed_paths()
-        out: Path = args.out
-        settings = DemoSettings(
-            params_file=args.params or share / "config" / "spin_table.yaml",
-            bag=out / "bag",
-            log_dir=out,
-            duration=args.duration,
-            impulse_time=args.impulse_time,
-            initial_r=args.initial_r,
-            time_scale=args.time_scale,
-            publish_rate=args.rate,
-            gyro_noise_density=args.gyro_noise_density,
-            timeout=args.timeout,
-        )
-        if settings.bag.exists():
-            shutil.rmtree(settings.bag)  # the demo's own output from an earlier run
-        out.mkdir(parents=True, exist_ok=True)
-        print(
-            f"demo: running the suite on {settings.params_file.name} "
-            f"(ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']})"
-        )
-        start = time.monotonic()
-        seen = run_suite(settings)
-        print(f"demo: suite ran in {time.monotonic() - start:.1f} s wall; bag {settings.bag}")
-        return _report(out, settings.bag, seen, args.gyro_noise_density)
-    except NutationSimError as exc:
-        print(f"demo: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    out: Path = args.out
+    settings = DemoSettings(
+        params_file=args.params or shipped_config(),
+        bag=out / "bag",
+        log_dir=out,
+        duration=args.duration,
+        impulse_time=args.impulse_time,
+        initial_r=args.initial_r,
+        time_scale=args.time_scale,
+        publish_rate=args.rate,
+        gyro_noise_density=args.gyro_noise_density,
+        timeout=args.timeout,
+    )
+    if settings.bag.exists():
+        shutil.rmtree(settings.bag)  # the demo's own output from an earlier run
+    out.mkdir(parents=True, exist_ok=True)
+    print(
+        f"demo: running the suite on {settings.params_file.name} "
+        f"(ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']})"
+    )
+    start = time.monotonic()
+    seen = run_suite(settings)
+    print(f"demo: suite ran in {time.monotonic() - start:.1f} s wall; bag {settings.bag}")
+    return _report(out, settings.bag, seen, args.gyro_noise_density)

@@ -25,17 +25,6 @@ class OrchestrationError(NutationSimError):
     """A node process died early, a wait timed out, or a node exited with an error."""
 
 
-def installed_paths() -> tuple[Path, Path]:
-    """(share directory, lib/nutation_sim directory) of the installed package, found
-    through the ament index as ``ros2 run`` finds executables."""
-    from ament_index_python.packages import get_package_prefix, get_package_share_directory
-
-    return (
-        Path(get_package_share_directory("nutation_sim")),
-        Path(get_package_prefix("nutation_sim")) / "lib" / "nutation_sim",
-    )
-
-
 class NodeProcess:
     """One node started as a process, stdout and stderr captured to ``<name>.log``."""
 

@@ -8,7 +8,7 @@ slider at rest), are fitted the same way (the suite's batch fit,
 :func:`nutation_sim.estimation.fit_decay`, slider transient skipped), and
 are set against the coupled free-floating prediction. Run it with::
 
-    python -m nutation_sim.report.basilisk_study --out out/basilisk [--cosim] [--coupling] [--json]
+    python -m studies.basilisk_study --out out/basilisk [--cosim] [--coupling] [--json]
 
 which writes ``basilisk_study.md`` and ``basilisk_study.json`` there (needs the
 Basilisk extra: ``make setup BASILISK=1``).
@@ -335,7 +335,7 @@ def write_report(rows: Sequence[StudyRow], out: Path, extra: str = "") -> tuple[
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m nutation_sim.report.basilisk_study", description=__doc__.split("\n")[0]
+        prog="python -m studies.basilisk_study", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--out", type=Path, required=True, help="output directory")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")

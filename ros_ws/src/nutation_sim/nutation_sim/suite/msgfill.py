@@ -1,7 +1,7 @@
 """The one place the suite's outgoing DamperState, Imu and DecayEstimate fields are set.
 
 The dynamics node fills rclpy messages and publishes them; ``nutation-sim simulate``
-(:mod:`nutation_sim.suitebag`) fills rosbags message objects and serialises them
+(:mod:`nutation_sim.suite.writer`) fills rosbags message objects and serialises them
 into a bag. Both call these functions, so a field added to a message is filled here
 once. Nothing here imports rclpy or rosbags: a message is any object with the
 message's attributes (nested messages as attributes too), filled in place, so the
