@@ -3,7 +3,8 @@
 In one run, at the same output rate (1 kHz of simulation time, as fast as possible):
 
 1. the ``dynamics`` node (coupled free-floating model, ``time_scale 0``) as a
-   process, publishing to a counting subscriber here: steps per wall second;
+   process, publishing to a counting subscriber in the benchmark's process: steps
+   per wall second;
 2. the ``host`` and ``damper`` nodes as two processes in lockstep (every step a
    body_motion out and a wrench back over DDS): lockstep ticks per wall second,
    and the ratio 2/1 (the cost of splitting the vehicle over ROS 2);

@@ -99,8 +99,8 @@ def node_run(
     while time.monotonic() - start < wall_seconds:
         executor.spin_once(timeout_sec=0.001)
     wall = time.monotonic() - start
-    sim = node._now()
-    backlog = node._steps_behind_max
+    sim = node._run.now
+    backlog = node._time.steps_behind_max
     executor.remove_node(node)
     node.destroy_node()
     rclpy.try_shutdown(context=context)

@@ -16,18 +16,18 @@ Measures, on synthetic z = A exp((alpha + i Omega) t) + complex white noise:
   periods;
 - the cost per sample of the online update against a batch refit per sample, measured
   in the same run (a ratio, so that the machine's speed cancels);
-- gyro bias (issue 14), on the held-out case alpha = -0.23 /s, 80 Hz, 12 s, white
+- gyro bias, on a case with alpha = -0.23 /s, 80 Hz, 12 s, white
   noise 1.5 mrad/s per axis: the bias-aware batch fit and EKF on the same runs, with
   a random constant offset on q and r of up to a quarter of the amplitude and
   without one, against the bound with the offset (``crb_alpha_elliptic(bias=True)``),
-  and the fits without the offset (as before issue 14) for comparison;
+  and, for comparison, the fits that leave the offset out of the model;
 - a table for two real gyro classes (ARW, bias instability as a Gauss-Markov process
   whose Allan floor is the bias stability, turn-on bias, quantization, range; see
   GYRO_CLASSES for which figures were checked against a data sheet and which are
   only typical of the class):
   t_hat error and 95 % coverage of both bias-aware estimators;
 - (``--gyro-only``) the bias-aware EKF restarted after a 3 s gap in 16 s of the
-  held-out case: efficiency against the bound of the data after the gap and coverage.
+  gyro-bias case: efficiency against the bound of the data after the gap and coverage.
 
 Writes out/benchmarks/estimation.json under the repository root and prints a table.
 Usage: python benchmarks/bench_estimation.py [--quick] [--runs N] [--seed S]
@@ -155,14 +155,13 @@ def efficiency(
     return row
 
 
-# The held-out case of issue 14.
-HELD_ALPHA, HELD_RATE, HELD_DURATION, HELD_NOISE = -0.23, 80.0, 12.0, 1.5e-3
+# The gyro-bias case: a slower decay than ALPHA at a lower rate than RATE.
+GYRO_ALPHA, GYRO_RATE, GYRO_DURATION, GYRO_NOISE = -0.23, 80.0, 12.0, 1.5e-3
 DEG = math.pi / 180.0
 # Allan deviation of a Gauss-Markov process peaks at 0.6178 sigma (tau = 1.89 T): sigma
 # is chosen so that this peak equals the datasheet's bias stability (the Allan floor).
 GM_PEAK = 0.6178
-# Sources. There was no internet access when these were written; the figures were
-# checked against the stored public copies the project's search tool reaches:
+# Sources (the figures were checked against stored public copies of these documents):
 # - ADXRS453: Analog Devices data sheet Rev. B (2011), first page (copies at
 #   pdf.datasheet.directory/ba015ac8/analog.com/ADXRS453BEYZ-RL.html and
 #   manualmachine.com/datasheet/adxrs453): "+-300 deg/sec angular rate sensing",
@@ -171,7 +170,7 @@ GM_PEAK = 0.6178
 #   +-0.4 deg/s and the 80 LSB/(deg/s) sensitivity are typical of the class, not
 #   verified against the data sheet.
 # - DSP-1760: the angle random walk 0.012 deg/sqrt(h) (<= 0.7 deg/h/sqrt(Hz)) is the
-#   data sheet's as quoted in github.com/tim-balloon/TIMflight issue 77 (EMCORE
+#   data sheet's as quoted in github.com/tim-balloon/TIMflight/issues/77 (EMCORE
 #   DS_DSP1760), second hand; the bias instability 0.05 deg/h, the +-490 deg/s range
 #   and the +-2 deg/h bias offset are typical of a tactical FOG, not verified against
 #   the technical manual (its specification pages were not reachable).
@@ -207,14 +206,14 @@ GYRO_CLASSES: dict[str, dict[str, Any]] = {
 BIAS_CORRELATION_TIME = 100.0  # [s], assumed (data sheets give the floor, not T)
 
 
-def _held_signal(rng: np.random.Generator, t: np.ndarray) -> np.ndarray:
+def _gyro_case_signal(rng: np.random.Generator, t: np.ndarray) -> np.ndarray:
     phase = rng.uniform(0, 2 * math.pi)
-    z: np.ndarray = AMPLITUDE * np.exp(1j * phase + (HELD_ALPHA + 1j * OMEGA) * t)
+    z: np.ndarray = AMPLITUDE * np.exp(1j * phase + (GYRO_ALPHA + 1j * OMEGA) * t)
     return z
 
 
-def _held_covers(interval: tuple[float, float | None] | None) -> bool:
-    t_true = LN10 / -HELD_ALPHA
+def _gyro_case_covers(interval: tuple[float, float | None] | None) -> bool:
+    t_true = LN10 / -GYRO_ALPHA
     if interval is None:
         return False
     lo, hi = interval
@@ -230,34 +229,34 @@ def _ekf(t: np.ndarray, q: np.ndarray, r: np.ndarray, **options: Any) -> DecayFi
 
 def _summary(alphas: list[float], covered: int, bound: float) -> dict[str, Any]:
     a = np.asarray(alphas)
-    mse = float(np.mean((a - HELD_ALPHA) ** 2))
+    mse = float(np.mean((a - GYRO_ALPHA) ** 2))
     runs = a.size
     eff = bound / mse
     return {
         "efficiency": eff,
         "efficiency_mc_std": eff * math.sqrt(2.0 / runs),
-        "bias_over_sqrt_crb": float(np.mean(a) - HELD_ALPHA) / math.sqrt(bound),
+        "bias_over_sqrt_crb": float(np.mean(a) - GYRO_ALPHA) / math.sqrt(bound),
         "coverage_95": covered / runs,
     }
 
 
 def bias_efficiency(with_bias: bool, runs: int, seed: int) -> dict[str, Any]:
-    """The held-out case, bias-aware batch and EKF (and the fits without the offset)
+    """The gyro-bias case, bias-aware batch and EKF (and the fits without the offset)
     on the same runs; efficiency against the bound with the offset (and without)."""
     rng = np.random.default_rng(seed)
-    t = np.arange(round(HELD_DURATION * HELD_RATE)) / HELD_RATE
-    noise_var = 2.0 * HELD_NOISE**2
-    args = {"amplitude": AMPLITUDE, "alpha": HELD_ALPHA, "omega": OMEGA, "noise_var": noise_var}
+    t = np.arange(round(GYRO_DURATION * GYRO_RATE)) / GYRO_RATE
+    noise_var = 2.0 * GYRO_NOISE**2
+    args = {"amplitude": AMPLITUDE, "alpha": GYRO_ALPHA, "omega": OMEGA, "noise_var": noise_var}
     bound = crb_alpha_elliptic(t, **args, bias=True)
     plain_bound = crb_alpha_elliptic(t, **args)
     names = ("batch", "ekf", "batch_no_bias_term", "ekf_no_bias_term")
     alphas: dict[str, list[float]] = {n: [] for n in names}
     covered = dict.fromkeys(names, 0)
     for _ in range(runs):
-        z = _held_signal(rng, t)
+        z = _gyro_case_signal(rng, t)
         offset = rng.uniform(-0.25, 0.25, 2) * AMPLITUDE if with_bias else np.zeros(2)
-        q = z.real + offset[0] + HELD_NOISE * rng.standard_normal(t.size)
-        r = z.imag + offset[1] + HELD_NOISE * rng.standard_normal(t.size)
+        q = z.real + offset[0] + GYRO_NOISE * rng.standard_normal(t.size)
+        r = z.imag + offset[1] + GYRO_NOISE * rng.standard_normal(t.size)
         fits = {
             "batch": fit_decay(t, q, r, bias=True),
             "ekf": _ekf(t, q, r, bias=True),
@@ -266,7 +265,7 @@ def bias_efficiency(with_bias: bool, runs: int, seed: int) -> dict[str, Any]:
         }
         for name, fit in fits.items():
             alphas[name].append(fit.alpha)
-            covered[name] += _held_covers(fit.t_hat_interval)
+            covered[name] += _gyro_case_covers(fit.t_hat_interval)
     row: dict[str, Any] = {
         "case": "random offsets up to A/4" if with_bias else "no offset",
         "runs": runs,
@@ -279,7 +278,7 @@ def bias_efficiency(with_bias: bool, runs: int, seed: int) -> dict[str, Any]:
     return row
 
 
-# A gap in the held-out case's telemetry: 16 s with no samples from 6 to 9 s, longer
+# A gap in the gyro-bias case's telemetry: 16 s with no samples from 6 to 9 s, longer
 # than a nutation period, so the online fit restarts from the weak signal after it.
 GAP_DURATION, GAP = 16.0, (6.0, 9.0)
 
@@ -288,32 +287,32 @@ def gap_restart(runs: int, seed: int) -> dict[str, Any]:
     """The bias-aware EKF restarted after the gap (offsets up to A/4): its efficiency
     against the bound of the data after the gap, and the 95 % coverage of t_hat."""
     rng = np.random.default_rng(seed)
-    t = np.arange(round(GAP_DURATION * HELD_RATE)) / HELD_RATE
+    t = np.arange(round(GAP_DURATION * GYRO_RATE)) / GYRO_RATE
     t = t[(t < GAP[0]) | (t > GAP[1])]
     after = t[t > GAP[1]]
-    amplitude = AMPLITUDE * math.exp(HELD_ALPHA * float(after[0]))
+    amplitude = AMPLITUDE * math.exp(GYRO_ALPHA * float(after[0]))
     bound = crb_alpha_elliptic(
         after - after[0],
         amplitude=amplitude,
-        alpha=HELD_ALPHA,
+        alpha=GYRO_ALPHA,
         omega=OMEGA,
-        noise_var=2.0 * HELD_NOISE**2,
+        noise_var=2.0 * GYRO_NOISE**2,
         bias=True,
     )
     alphas: list[float] = []
     covered = restarts = 0
     for _ in range(runs):
-        z = _held_signal(rng, t)
+        z = _gyro_case_signal(rng, t)
         offset = rng.uniform(-0.25, 0.25, 2) * AMPLITUDE
-        q = z.real + offset[0] + HELD_NOISE * rng.standard_normal(t.size)
-        r = z.imag + offset[1] + HELD_NOISE * rng.standard_normal(t.size)
+        q = z.real + offset[0] + GYRO_NOISE * rng.standard_normal(t.size)
+        r = z.imag + offset[1] + GYRO_NOISE * rng.standard_normal(t.size)
         ekf = OnlineDecayEstimator(bias=True)
         for ti, qi, ri in zip(t.tolist(), q.tolist(), r.tolist(), strict=True):
             ekf.update(ti, qi, ri)
         fit = ekf.estimate()
         restarts += ekf.gap_restarts
         alphas.append(fit.alpha)
-        covered += _held_covers(fit.t_hat_interval)
+        covered += _gyro_case_covers(fit.t_hat_interval)
     return {
         "case": f"gap {GAP[0]:g}-{GAP[1]:g} s of {GAP_DURATION:g} s, offsets up to A/4",
         "runs": runs,
@@ -332,7 +331,7 @@ def _gyro_spec(figures: dict[str, Any], seed: int, rng: np.random.Generator) -> 
         turn_on_bias=(float(turn_on[0]), float(turn_on[1]), float(turn_on[2])),
         quantization=figures["lsb"],
         saturation=figures["range"],
-        rate=HELD_RATE,
+        rate=GYRO_RATE,
         seed=seed,
     )
 
@@ -340,15 +339,15 @@ def _gyro_spec(figures: dict[str, Any], seed: int, rng: np.random.Generator) -> 
 def gyro_classes(runs: int, seed: int) -> list[dict[str, Any]]:
     """t_hat error and coverage of both bias-aware estimators per gyro class."""
     rows = []
-    t_true = LN10 / -HELD_ALPHA
+    t_true = LN10 / -GYRO_ALPHA
     for j, (name, figures) in enumerate(GYRO_CLASSES.items()):
         rng = np.random.default_rng(seed + j)
         errors: dict[str, list[float]] = {"batch": [], "ekf": [], "batch_no_bias_term": []}
         covered = dict.fromkeys(errors, 0)
         for i in range(runs):
             gyro = Gyro(_gyro_spec(figures, seed * 1000 + 100 * j + i, rng))
-            times = gyro.schedule(HELD_DURATION - 0.5 / HELD_RATE)
-            z = _held_signal(rng, times)
+            times = gyro.schedule(GYRO_DURATION - 0.5 / GYRO_RATE)
+            z = _gyro_case_signal(rng, times)
             truth = np.stack([np.full(times.size, 10.0), z.real, z.imag], axis=1)
             out = gyro.measure(times, truth)
             q, r = out.rates[:, 1], out.rates[:, 2]
@@ -360,12 +359,12 @@ def gyro_classes(runs: int, seed: int) -> list[dict[str, Any]]:
             for key, fit in fits.items():
                 t_hat = math.inf if fit.t_hat is None else fit.t_hat
                 errors[key].append(t_hat / t_true - 1.0)
-                covered[key] += _held_covers(fit.t_hat_interval)
+                covered[key] += _gyro_case_covers(fit.t_hat_interval)
         row: dict[str, Any] = {
             "gyro": name,
             "source": figures["source"],
             "runs": runs,
-            "white_std_per_sample": figures["arw"] * math.sqrt(HELD_RATE),
+            "white_std_per_sample": figures["arw"] * math.sqrt(GYRO_RATE),
             "figures_si": {k: v for k, v in figures.items() if k != "source"},
         }
         for key, errs in errors.items():
@@ -408,8 +407,8 @@ def cost(histories: list[int], seed: int) -> dict[str, Any]:
 
 def _print_bias(bias_rows: list[dict[str, Any]], class_rows: list[dict[str, Any]]) -> None:
     print(
-        f"\ngyro bias: alpha = {HELD_ALPHA} 1/s, {HELD_RATE:g} Hz, {HELD_DURATION:g} s, "
-        f"{HELD_NOISE * 1e3:g} mrad/s per axis; efficiency = CRB / MSE"
+        f"\ngyro bias: alpha = {GYRO_ALPHA} 1/s, {GYRO_RATE:g} Hz, {GYRO_DURATION:g} s, "
+        f"{GYRO_NOISE * 1e3:g} mrad/s per axis; efficiency = CRB / MSE"
     )
     print(f"{'case':>26} | {'estimator':>20} {'eff':>6} {'MC +-':>6} {'cov':>5}")
     for row in bias_rows:
@@ -468,7 +467,7 @@ def _gyro_only(out: Path, runs: int, seed: int) -> int:
     return 0
 
 
-def main() -> int:
+def _arguments() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer cases and runs")
     parser.add_argument("--runs", type=int, help="Monte-Carlo runs per case (default 200)")
@@ -487,6 +486,39 @@ def main() -> int:
     args = parser.parse_args()
     if args.out.suffix != ".json":
         args.out = args.out / ("estimation_gyro.json" if args.gyro_only else "estimation.json")
+    return args
+
+
+def _print_efficiency(rows: list[dict[str, Any]], runs: int) -> None:
+    print(f"alpha = {ALPHA} 1/s, Omega = {OMEGA} rad/s, {RATE:g} Hz, {runs} runs per case")
+    print(
+        f"{'b2/b1':>5} {'SNR dB':>6} {'T s':>5} {'N':>5} {'ell/circ':>8} | {'EKF eff':>7} "
+        f"{'cov':>5} {'conv T_nut':>10} | {'batch eff':>9} {'cov':>5} | {'MC +-':>5}"
+    )
+    for row in rows:
+        e, b = row["ekf"], row["batch"]
+        conv = e["first_converged_periods_median"]
+        conv_s = "never" if conv is None else f"{conv:.2f}"
+        print(
+            f"{row['counter_ratio']:5.1f} {row['snr_db']:6.0f} {row['duration_s']:5.0f} "
+            f"{row['samples']:5d} {row['elliptic_over_circular_crb']:8.2f} | "
+            f"{e['efficiency']:7.2f} {e['coverage_95']:5.2f} {conv_s:>10} | "
+            f"{b['efficiency']:9.2f} {b['coverage_95']:5.2f} | {e['efficiency_mc_std']:5.2f}"
+        )
+    print("efficiency = CRB / MSE: circular CRB for b2/b1 = 0, elliptic CRB otherwise")
+
+
+def _print_cost(costs: dict[str, Any]) -> None:
+    print(f"online update + estimate: {costs['ekf_update_and_estimate_s'] * 1e6:.1f} us/sample")
+    for c in costs["batch_refit"]:
+        print(
+            f"batch refit at {c['history_samples']:6d} samples: {c['refit_s'] * 1e3:8.2f} ms "
+            f"= {c['ratio_to_ekf']:8.0f} x the online cost"
+        )
+
+
+def main() -> int:
+    args = _arguments()
     bias_runs = args.runs or (40 if args.quick else 200)
     if args.gyro_only:
         return _gyro_only(args.out, bias_runs, args.seed)
@@ -526,29 +558,9 @@ def main() -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
 
-    print(f"alpha = {ALPHA} 1/s, Omega = {OMEGA} rad/s, {RATE:g} Hz, {runs} runs per case")
-    print(
-        f"{'b2/b1':>5} {'SNR dB':>6} {'T s':>5} {'N':>5} {'ell/circ':>8} | {'EKF eff':>7} "
-        f"{'cov':>5} {'conv T_nut':>10} | {'batch eff':>9} {'cov':>5} | {'MC +-':>5}"
-    )
-    for row in rows:
-        e, b = row["ekf"], row["batch"]
-        conv = e["first_converged_periods_median"]
-        conv_s = "never" if conv is None else f"{conv:.2f}"
-        print(
-            f"{row['counter_ratio']:5.1f} {row['snr_db']:6.0f} {row['duration_s']:5.0f} "
-            f"{row['samples']:5d} {row['elliptic_over_circular_crb']:8.2f} | "
-            f"{e['efficiency']:7.2f} {e['coverage_95']:5.2f} {conv_s:>10} | "
-            f"{b['efficiency']:9.2f} {b['coverage_95']:5.2f} | {e['efficiency_mc_std']:5.2f}"
-        )
-    print("efficiency = CRB / MSE: circular CRB for b2/b1 = 0, elliptic CRB otherwise")
+    _print_efficiency(rows, runs)
     _print_bias(bias_rows, class_rows)
-    print(f"online update + estimate: {costs['ekf_update_and_estimate_s'] * 1e6:.1f} us/sample")
-    for c in costs["batch_refit"]:
-        print(
-            f"batch refit at {c['history_samples']:6d} samples: {c['refit_s'] * 1e3:8.2f} ms "
-            f"= {c['ratio_to_ekf']:8.0f} x the online cost"
-        )
+    _print_cost(costs)
     print(f"wrote {args.out} ({result['elapsed_s']:.0f} s)")
     return 0
 

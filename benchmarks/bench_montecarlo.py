@@ -16,7 +16,7 @@ loop's, which the other jobs on a shared machine disturb less; the driver's CPU,
 which includes writing the report once, is reported apart; and, on one clock so
 that the load cancels, the workers' time outside the tasks' computation per unit
 of computation, from Dask's task stream: scheduling, transfers, the idle tail),
-and the projected time for 10^5 runs on this machine and per added worker. The
+and the projected time for 10^5 runs on the machine it runs on and per added worker. The
 rows of every engine run are checked equal to the serial loop's. Writes
 DIR/montecarlo.json and prints a table.
 

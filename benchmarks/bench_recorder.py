@@ -7,7 +7,7 @@ paced against an absolute schedule, once it sees its subscriber. The subscriber 
 another process, in turn
 
 * ``bare``: an rclpy node with a raw subscription that only counts (the ceiling of
-  any Python subscriber on this machine),
+  any Python subscriber on the machine that runs it),
 * ``recorder``: the ``recorder`` node (:class:`nutation_sim.nodes.recorder.RecorderNode`,
   spun like the executable) writing a bag with the default chunking and zstd.
 
@@ -210,6 +210,65 @@ def trial(kind: str, rate: float, seconds: float, tmp: Path) -> dict[str, Any]:
     return out
 
 
+def _run_trials(rates: list[float], seconds: float) -> list[dict[str, Any]]:
+    """A bare subscriber and the recorder at each rate, in turn."""
+    trials: list[dict[str, Any]] = []
+    tmp = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
+    try:
+        for rate in rates:
+            for kind in ("bare", "recorder"):
+                trials.append(trial(kind, rate, seconds, tmp))
+                t = trials[-1]
+                print(
+                    f"  {kind:<9}{rate:>8.0f}/s  published {t['published']:>7}  "
+                    f"kept {t['kept']:>7}  lost {t['lost']:>6}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return trials
+
+
+def _summary(trials: list[dict[str, Any]]) -> dict[str, Any]:
+    def best(kind: str) -> float:
+        """The highest rate up to which every tried rate lost nothing."""
+        kept = 0.0
+        for t in sorted((t for t in trials if t["kind"] == kind), key=lambda t: t["rate"]):
+            if t["lost"] != 0:
+                break
+            kept = t["rate"]
+        return kept
+
+    disk = [t["disk_bytes_per_message"] for t in trials if "disk_bytes_per_message" in t]
+    return {
+        "bare_zero_loss_rate": best("bare"),
+        "recorder_zero_loss_rate": best("recorder"),
+        "ratio_recorder_over_bare": best("recorder") / best("bare") if best("bare") else None,
+        "disk_bytes_per_message": disk[-1] if disk else None,
+        "cdr_bytes_per_message": len(_cdr_sample()),
+    }
+
+
+def _print_table(
+    rates: list[float], trials: list[dict[str, Any]], summary: dict[str, Any], path: Path
+) -> None:
+    print(f"{'rate/s':>8}{'achieved':>10}{'bare lost':>11}{'recorder lost':>15}{'disk B/msg':>12}")
+    for rate in rates:
+        b = next(t for t in trials if t["rate"] == rate and t["kind"] == "bare")
+        r = next(t for t in trials if t["rate"] == rate and t["kind"] == "recorder")
+        per = r.get("disk_bytes_per_message")
+        print(
+            f"{rate:>8.0f}{r['achieved_rate']:>10.0f}{b['lost']:>11}{r['lost']:>15}"
+            f"{per if per is None else f'{per:.1f}':>12}"
+        )
+    print(
+        f"zero loss up to: bare {summary['bare_zero_loss_rate']:.0f}/s, recorder "
+        f"{summary['recorder_zero_loss_rate']:.0f}/s; CDR {summary['cdr_bytes_per_message']} B, "
+        f"on disk {summary['disk_bytes_per_message'] or 0:.1f} B per message (wrote {path})"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer rates, 1.5 s each")
@@ -233,39 +292,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         rates = [500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0, 30000.0]
         seconds = args.seconds
-    trials: list[dict[str, Any]] = []
-    tmp = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
-    try:
-        for rate in rates:
-            for kind in ("bare", "recorder"):
-                trials.append(trial(kind, rate, seconds, tmp))
-                t = trials[-1]
-                print(
-                    f"  {kind:<9}{rate:>8.0f}/s  published {t['published']:>7}  "
-                    f"kept {t['kept']:>7}  lost {t['lost']:>6}",
-                    file=sys.stderr,
-                    flush=True,
-                )
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-    def best(kind: str) -> float:
-        """The highest rate up to which every tried rate lost nothing."""
-        kept = 0.0
-        for t in sorted((t for t in trials if t["kind"] == kind), key=lambda t: t["rate"]):
-            if t["lost"] != 0:
-                break
-            kept = t["rate"]
-        return kept
-
-    disk = [t["disk_bytes_per_message"] for t in trials if "disk_bytes_per_message" in t]
-    summary = {
-        "bare_zero_loss_rate": best("bare"),
-        "recorder_zero_loss_rate": best("recorder"),
-        "ratio_recorder_over_bare": best("recorder") / best("bare") if best("bare") else None,
-        "disk_bytes_per_message": disk[-1] if disk else None,
-        "cdr_bytes_per_message": len(_cdr_sample()),
-    }
+    trials = _run_trials(rates, seconds)
+    summary = _summary(trials)
     doc = {
         "benchmark": "recorder",
         "message": "nutation_msgs/msg/DamperState",
@@ -282,20 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "recorder.json"
     path.write_text(json.dumps(doc, indent=2) + "\n")
-    print(f"{'rate/s':>8}{'achieved':>10}{'bare lost':>11}{'recorder lost':>15}{'disk B/msg':>12}")
-    for rate in rates:
-        b = next(t for t in trials if t["rate"] == rate and t["kind"] == "bare")
-        r = next(t for t in trials if t["rate"] == rate and t["kind"] == "recorder")
-        per = r.get("disk_bytes_per_message")
-        print(
-            f"{rate:>8.0f}{r['achieved_rate']:>10.0f}{b['lost']:>11}{r['lost']:>15}"
-            f"{per if per is None else f'{per:.1f}':>12}"
-        )
-    print(
-        f"zero loss up to: bare {summary['bare_zero_loss_rate']:.0f}/s, recorder "
-        f"{summary['recorder_zero_loss_rate']:.0f}/s; CDR {summary['cdr_bytes_per_message']} B, "
-        f"on disk {summary['disk_bytes_per_message'] or 0:.1f} B per message (wrote {path})"
-    )
+    _print_table(rates, trials, summary, path)
     return 0
 
 

@@ -69,67 +69,45 @@ def best_time(fn: Any, repeat: int) -> tuple[float, Any]:
     return best, value
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="small grids only")
-    parser.add_argument("--out", type=Path, default=REPO / "out" / "benchmarks")
-    parser.add_argument("--repeat", type=int, default=3, help="best of N runs (3)")
-    args = parser.parse_args()
-    sizes = [100, 1_000, 10_000] if args.quick else [100, 1_000, 10_000, 100_000, 1_000_000]
-    loop_limit = 10_000 if args.quick else LOOP_LIMIT
-    rows = []
-    for n in sizes:
-        ratios = np.linspace(0.9, 1.5, n)
-        t_vec, vec = best_time(
-            lambda r=ratios: damping_time_grid(P, SIGMA, MU, r, LAMBDA), args.repeat
-        )
-        axes = [
-            Axis(name, ratios if name == "frequency_ratio" else np.array([value]), "")
-            for name, value in zip(ORDER, (P, SIGMA, MU, 0.0, LAMBDA), strict=True)
-        ]
-        t_cli, _ = best_time(
-            lambda a=axes: run_sweep(a, model="paper", x="frequency_ratio"), args.repeat
-        )
-        row: dict[str, Any] = {
-            "points": n,
-            "vectorised_s": t_vec,
-            "vectorised_points_per_s": n / t_vec,
-            "run_sweep_s": t_cli,
-            "run_sweep_points_per_s": n / t_cli,
-            "loop_s": None,
-            "loop_points_per_s": None,
-            "speedup": None,
-            "max_rel_diff": None,
-        }
-        if n <= loop_limit:
-            t_loop, ref = best_time(
-                lambda r=ratios: loop_t_hat(r), 1 if n > 10_000 else args.repeat
-            )
-            both = np.isfinite(vec) & np.isfinite(ref)
-            same_inf = bool(np.all(np.isinf(vec) == np.isinf(ref)))
-            diff = float(np.max(np.abs(vec[both] / ref[both] - 1.0))) if both.any() else 0.0
-            row.update(
-                {
-                    "loop_s": t_loop,
-                    "loop_points_per_s": n / t_loop,
-                    "speedup": t_loop / t_vec,
-                    "max_rel_diff": diff,
-                    "same_unstable_points": same_inf,
-                }
-            )
-        rows.append(row)
-    result = {
-        "benchmark": "sweep",
-        "case": {"spin_rate": P, "inertia_ratio": SIGMA, "mass_ratio": MU, "damping_ratio": LAMBDA},
-        "quick": args.quick,
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "machine": platform.machine(),
-        "rows": rows,
+def measure(n: int, repeat: int, loop_limit: int) -> dict[str, Any]:
+    """Points per second at ``n`` points: vectorised, through run_sweep and, up to
+    ``loop_limit`` points, the per-point loop with the largest relative difference."""
+    ratios = np.linspace(0.9, 1.5, n)
+    t_vec, vec = best_time(lambda r=ratios: damping_time_grid(P, SIGMA, MU, r, LAMBDA), repeat)
+    axes = [
+        Axis(name, ratios if name == "frequency_ratio" else np.array([value]), "")
+        for name, value in zip(ORDER, (P, SIGMA, MU, 0.0, LAMBDA), strict=True)
+    ]
+    t_cli, _ = best_time(lambda a=axes: run_sweep(a, model="paper", x="frequency_ratio"), repeat)
+    row: dict[str, Any] = {
+        "points": n,
+        "vectorised_s": t_vec,
+        "vectorised_points_per_s": n / t_vec,
+        "run_sweep_s": t_cli,
+        "run_sweep_points_per_s": n / t_cli,
+        "loop_s": None,
+        "loop_points_per_s": None,
+        "speedup": None,
+        "max_rel_diff": None,
     }
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / "sweep.json"
-    path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    if n <= loop_limit:
+        t_loop, ref = best_time(lambda r=ratios: loop_t_hat(r), 1 if n > 10_000 else repeat)
+        both = np.isfinite(vec) & np.isfinite(ref)
+        same_inf = bool(np.all(np.isinf(vec) == np.isinf(ref)))
+        diff = float(np.max(np.abs(vec[both] / ref[both] - 1.0))) if both.any() else 0.0
+        row.update(
+            {
+                "loop_s": t_loop,
+                "loop_points_per_s": n / t_loop,
+                "speedup": t_loop / t_vec,
+                "max_rel_diff": diff,
+                "same_unstable_points": same_inf,
+            }
+        )
+    return row
+
+
+def _print_rows(rows: list[dict[str, Any]]) -> None:
     header = (
         f"{'points':>9} {'vectorised/s':>14} {'run_sweep/s':>13} {'np.roots loop/s':>16} "
         f"{'speed-up':>9} {'max rel diff':>13}"
@@ -144,6 +122,30 @@ def main() -> int:
             f"{r['points']:>9} {r['vectorised_points_per_s']:>14,.0f} "
             f"{r['run_sweep_points_per_s']:>13,.0f} {loop:>16} {speed:>9} {diff:>13}"
         )
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small grids only")
+    parser.add_argument("--out", type=Path, default=REPO / "out" / "benchmarks")
+    parser.add_argument("--repeat", type=int, default=3, help="best of N runs (3)")
+    args = parser.parse_args()
+    sizes = [100, 1_000, 10_000] if args.quick else [100, 1_000, 10_000, 100_000, 1_000_000]
+    loop_limit = 10_000 if args.quick else LOOP_LIMIT
+    rows = [measure(n, args.repeat, loop_limit) for n in sizes]
+    result = {
+        "benchmark": "sweep",
+        "case": {"spin_rate": P, "inertia_ratio": SIGMA, "mass_ratio": MU, "damping_ratio": LAMBDA},
+        "quick": args.quick,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "machine": platform.machine(),
+        "rows": rows,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "sweep.json"
+    path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    _print_rows(rows)
     print(f"wrote {path}")
     bad = [r for r in rows if r["max_rel_diff"] is not None and r["max_rel_diff"] > 1e-9]
     if bad or any(r.get("same_unstable_points") is False for r in rows):

@@ -22,12 +22,24 @@ import pytest
 REPO_ROOT = Path(__file__).resolve().parent.parent
 FIXTURES = REPO_ROOT.parent / "shared" / "fixtures" / "rosbag2"
 
+
+def _domain_id() -> int:
+    """This test process's ROS domain: ids 1..50 (the demo uses 51..100) keep the DDS
+    ports inside the range Linux leaves free of ephemeral ports. Under pytest-xdist
+    each worker takes its own slice of that range, chosen by the controller's pid, so
+    that workers of one session never share a domain and two sessions rarely do."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    if not worker.startswith("gw"):
+        return 1 + os.getpid() % 50
+    count = max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
+    slots = max(1, 50 // count)
+    return 1 + (int(worker[2:]) % count) * slots + os.getppid() % slots
+
+
 if "NUTATION_TEST_DOMAIN_ID" in os.environ:
     os.environ["ROS_DOMAIN_ID"] = os.environ["NUTATION_TEST_DOMAIN_ID"]
 else:
-    # Domain ids 1..50 (the demo uses 51..100) keep the DDS ports inside the
-    # range Linux leaves free of ephemeral ports.
-    os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 50)
+    os.environ["ROS_DOMAIN_ID"] = str(_domain_id())
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 
@@ -41,6 +53,9 @@ if str(_src) not in sys.path:
         import nutation_sim  # noqa: F401
     except ImportError:
         sys.path.insert(0, str(_src))
+# The studies (studies/, beside the package) import as ``studies.<name>``.
+if str(REPO_ROOT) not in sys.path:
+    sys.path.append(str(REPO_ROOT))
 
 
 @pytest.fixture(scope="session")

@@ -149,19 +149,11 @@ def test_usage_errors(good_csv: Path, capsys: pytest.CaptureFixture[str]) -> Non
 def test_bag_input_fails_cleanly_without_the_reader(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import nutation_sim.cli.fit as fit_cli
-
-    real_import = fit_cli.importlib.import_module
-
-    def no_bag(name: str) -> object:
-        if name == "nutation_sim.bag":
-            raise ModuleNotFoundError("No module named 'nutation_sim.bag'", name=name)
-        return real_import(name)
-
-    monkeypatch.setattr(fit_cli.importlib, "import_module", no_bag)
+    # None in sys.modules: the next import of the bag reader raises ImportError.
+    monkeypatch.setitem(sys.modules, "nutation_sim.suite.telemetry", None)
     code, _, err = _run(["fit", "--bag", str(tmp_path), "--topic", "/rates"], capsys)
     assert code == 2
-    assert "nutation_sim.bag" in err and len(err.strip().splitlines()) == 1
+    assert "nutation_sim.suite.telemetry" in err and len(err.strip().splitlines()) == 1
 
 
 def test_process_level_no_traceback(tmp_path: Path) -> None:

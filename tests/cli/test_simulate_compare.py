@@ -329,7 +329,7 @@ def test_subprocess_compare(bags: dict[str, Path]) -> None:
 def test_compare_asymmetric_coupled_bag_marks_paper_items_not_applicable(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Issue 11.4: Iz != Iy, coupled model: compare exits 0, paper-only items are
+    """Iz != Iy, coupled model: compare exits 0, paper-only items are
     "not applicable" in the JSON (with the reason), the table and the report."""
     bag = simulate_bag(tmp_path / "asym", "--model", "coupled", "--inertia-transverse-z", "0.45")
     capsys.readouterr()

@@ -207,8 +207,8 @@ ASYMMETRIC = ["--params", str(SPIN_TABLE), "--model", "coupled", "--inertia-tran
 def test_tune_approx_amplitude_on_an_asymmetric_body_is_not_applicable(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    """Issue 11.4: the paper's y_max does not describe Iz != Iy; tune says so, uses the
-    exact linear response and goes on."""
+    """The paper's y_max does not describe Iz != Iy; tune says so, uses the exact
+    linear response and goes on."""
     base = ["tune", *ASYMMETRIC, "--initial-r", "0.3", "--grid", "21", "--json"]
     code, out, err = run([*base, "--amplitude", "approx"], capsys)
     assert code == 0, err

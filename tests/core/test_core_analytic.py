@@ -367,3 +367,76 @@ def test_prediction_to_dict_is_json(spin_table: DamperParameters) -> None:
         assert back["model"] == model
         assert len(back["roots"]) == 4 and len(back["nutation_root"]) == 2
         assert back["parameters"]["slider_mass"] == spin_table.slider_mass
+
+
+def test_dynamic_groups_validate_and_broadcast(spin_table: DamperParameters) -> None:
+    g = analytic.dynamic_groups(spin_table, "coupled")
+    assert g.model == "coupled" and isinstance(g.spin_rate, float)
+    assert g.omega_n == pytest.approx(g.frequency_ratio * g.spin_rate)
+    assert g.nutation_frequency == pytest.approx(spin_table.nutation_frequency)
+    grid = g.replace(frequency_ratio=np.linspace(1.0, 1.5, 5)[:, None], damping_ratio=[0.1, 0.4])
+    assert [a.shape for a in grid.broadcast()] == [(5, 2)] * 6
+    loose = damping_time_grid(
+        g.spin_rate,
+        g.inertia_ratio,
+        g.mass_ratio,
+        grid.frequency_ratio,
+        grid.damping_ratio,
+        model="coupled",
+        iz_ratio=g.iz_ratio,
+    )
+    np.testing.assert_array_equal(analytic.damping_times(grid), loose)
+    np.testing.assert_array_equal(
+        analytic.linear_roots(g.replace(model="paper")),
+        characteristic_roots(
+            g.spin_rate, g.inertia_ratio, g.mass_ratio, g.frequency_ratio, g.damping_ratio
+        ),
+    )
+    for bad in (
+        {"mass_ratio": -1e-3},
+        {"inertia_ratio": 0.0},
+        {"damping_ratio": [0.1, math.nan]},
+        {"frequency_ratio": 1 + 2j},
+        {"model": "rigid"},
+        {"slider_offset": -0.1},
+    ):
+        with pytest.raises(ParameterError):
+            g.replace(**bad)
+    with pytest.raises(ParameterError, match="unknown group"):
+        g.replace(spin=1.0)
+
+
+def test_golden_section_finds_the_minimum_scipy_finds() -> None:
+    from scipy.optimize import minimize_scalar
+
+    from nutation_sim.core.analytic.design import golden_section_minimum
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        centre, width = rng.uniform(-5.0, 5.0), rng.uniform(0.1, 3.0)
+        shape = rng.uniform(0.5, 4.0)
+
+        def f(x: float, c: float = centre, s: float = shape) -> float:
+            return s * (x - c) ** 2 + 0.1 * (x - c) ** 4
+
+        low, high = centre - width * rng.uniform(0.1, 1.0), centre + width
+        x = golden_section_minimum(f, low, high, xatol=1e-10)
+        ref = minimize_scalar(f, bounds=(low, high), method="bounded", options={"xatol": 1e-10})
+        assert abs(x - centre) < 1e-7 and abs(x - float(ref.x)) < 1e-7
+    with pytest.raises(ParameterError):
+        golden_section_minimum(abs, 1.0, 0.0, xatol=1e-9)
+
+
+def test_optimal_omega_n_is_the_least_damping_time_on_a_fine_scan(
+    spin_table: DamperParameters,
+) -> None:
+    omega_opt = optimal_omega_n(spin_table)
+    assert omega_opt is not None
+    p = spin_table.spin_rate
+    around = np.linspace(0.999, 1.001, 2001) * omega_opt / p
+    from nutation_sim.core.analytic import DynamicGroups, damping_times, dynamic_groups
+
+    groups: DynamicGroups = dynamic_groups(spin_table, "paper")
+    t_scan = damping_times(groups.replace(frequency_ratio=around))
+    t_opt = float(damping_times(groups.replace(frequency_ratio=omega_opt / p)))
+    assert t_opt <= float(np.min(t_scan)) * (1.0 + 1e-12)

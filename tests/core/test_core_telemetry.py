@@ -92,9 +92,9 @@ def test_simulate_produces_every_column(table: DamperParameters) -> None:
 
 
 def test_prediction_nutation_frequency_of_an_asymmetric_body(table: DamperParameters) -> None:
-    """Issue 11.4: Omega = p (sigma - 1) assumes Iz = Iy; for an asymmetric body the
-    prediction (predict --json, run info) gives its own nutation root's frequency, as
-    the DecayPrediction message (the estimator's prior) already did."""
+    """Omega = p (sigma - 1) assumes Iz = Iy; for an asymmetric body the prediction
+    (predict --json, run info) gives its own nutation root's frequency, as the
+    DecayPrediction message (the estimator's prior) does."""
     from nutation_sim.core import predict
     from nutation_sim.core.analytic import paper_not_applicable
 

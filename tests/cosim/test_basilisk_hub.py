@@ -1,4 +1,4 @@
-"""The Basilisk hub alone (hosts.basilisk.BasiliskHub): stepping, wrench, readings."""
+"""The Basilisk hub alone (hosts.basilisk.hub.BasiliskHub): stepping, wrench, readings."""
 
 from __future__ import annotations
 

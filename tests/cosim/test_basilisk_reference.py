@@ -1,7 +1,7 @@
 """Basilisk alone (hub + linearTranslationOneDOFStateEffector) against the suite.
 
 The peer's monolithic model and the suite's coupled free-floating model are the
-same physics under the mapping of hosts.basilisk: their fitted t_hat and
+same physics under the mapping of hosts.basilisk.reference: their fitted t_hat and
 nutation frequency agree with the suite's prediction to 4e-5 and 2e-6 (small
 amplitude, so the linear prediction holds), including a strongly reduced mass
 (M = 5 m) and an asymmetric body (Iz = 1.2 Iy), and sample by sample with the
@@ -22,12 +22,8 @@ from nutation_sim.cli import main as cli_main
 from nutation_sim.config.shipped import spin_table
 from nutation_sim.core import DamperParameters, InitialState, predict, simulate
 from nutation_sim.errors import InputFileError, ParameterError
-from nutation_sim.hosts.basilisk import (
-    BasiliskReference,
-    compare_reference,
-    fit_reference,
-    transient_time,
-)
+from nutation_sim.hosts.basilisk import BasiliskReference
+from studies.basilisk_reference import compare_reference, fit_reference, transient_time
 
 #: Lateral rate after the impulse [rad/s]: small enough for the linear prediction.
 R0 = 0.03

@@ -191,7 +191,7 @@ def write_sim_bag(bag: Path, store: Any, duration: float = 2.0) -> None:
         writer.write_trajectory(traj, gyro_noise_density=1e-3, rate=100.0, seed=3)
 
 
-# ------------------------------------------------------------------ old-form bags
+# ------------------------------------------------------------------ legacy bags
 _PRIMITIVES = {
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
     "int32", "uint32", "int64", "uint64", "string", "wstring",
@@ -199,7 +199,7 @@ _PRIMITIVES = {
 
 
 def _first_use(type_name: str, body: str) -> list[str]:
-    """The types a .msg text uses, in order of first use (the former order)."""
+    """The types a .msg text uses, in order of first use (the legacy order)."""
     package = type_name.split("/", 1)[0]
     found: list[str] = []
     for raw in body.splitlines():
@@ -216,9 +216,8 @@ def _first_use(type_name: str, body: str) -> list[str]:
 
 
 def legacy_text(store: SchemaStore, type_name: str) -> str:
-    """The schema text the suite wrote before it used rosbag2's layout: sections in
-    order of first use, depth first, ``MSG: pkg/msg/Type``, no newline added before
-    a delimiter."""
+    """The legacy schema text: sections in order of first use, depth first,
+    ``MSG: pkg/msg/Type``, no newline added before a delimiter."""
     root = normalize_type_name(type_name)
     order: list[str] = []
     parts = [store.body(root)]
@@ -236,7 +235,7 @@ def legacy_text(store: SchemaStore, type_name: str) -> str:
 
 
 class LegacyStore(SchemaStore):
-    """A store that hands out the old-form texts, to write bags as the suite used to."""
+    """A store that hands out the legacy texts, to write bags in the legacy layout."""
 
     def get(self, type_name: str) -> MessageDefinition:
         definition = super().get(type_name)

@@ -1,6 +1,6 @@
-"""`nutation-sim bag fix-schemas`: bags with the suite's former schemas still read, and
-are rewritten (in place, crash-safe, or into a copy) so that Foxglove decodes them,
-message for message identical, nothing else changed."""
+"""`nutation-sim bag fix-schemas`: bags with legacy schemas (``MSG: pkg/msg/Type``)
+read, and are rewritten (in place, crash-safe, or into a copy) so that Foxglove
+decodes them, message for message identical, nothing else changed."""
 
 from __future__ import annotations
 
@@ -65,8 +65,8 @@ def run_cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, s
 
 
 @pytest.fixture()
-def old_bag(tmp_path: Path) -> Path:
-    bag = tmp_path / "old"
+def legacy_bag(tmp_path: Path) -> Path:
+    bag = tmp_path / "legacy"
     write_sim_bag(bag, LegacyStore())
     texts = schemas(bag)
     assert sorted(texts) == sorted(SUITE_TYPES)
@@ -74,12 +74,12 @@ def old_bag(tmp_path: Path) -> Path:
     return bag
 
 
-def test_old_bag_still_reads(old_bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    with BagReader(old_bag) as reader:
+def test_legacy_bag_reads(legacy_bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with BagReader(legacy_bag) as reader:
         decoded = list(reader.messages(raw=False))
-    assert len(decoded) == sum(t[2] for t in contents(old_bag)["topics"]) > 400
+    assert len(decoded) == sum(t[2] for t in contents(legacy_bag)["topics"]) > 400
     assert decoded[1].data.header.frame_id == "body"
-    code, out, _ = run_cli(capsys, "info", str(old_bag), "--json")
+    code, out, _ = run_cli(capsys, "info", str(legacy_bag), "--json")
     assert code == 0
     assert {t["name"] for t in json.loads(out)["topics"]} == {
         "/damper_state",
@@ -88,9 +88,9 @@ def test_old_bag_still_reads(old_bag: Path, capsys: pytest.CaptureFixture[str]) 
     }
 
 
-def test_dry_run_writes_nothing(old_bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    before = digest(old_bag)
-    code, out, err = run_cli(capsys, "fix-schemas", str(old_bag), "--dry-run", "--json")
+def test_dry_run_writes_nothing(legacy_bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    before = digest(legacy_bag)
+    code, out, err = run_cli(capsys, "fix-schemas", str(legacy_bag), "--dry-run", "--json")
     assert code == 0, err
     report = json.loads(out)
     assert report["changed"] is True and report["dry_run"] is True
@@ -98,61 +98,61 @@ def test_dry_run_writes_nothing(old_bag: Path, capsys: pytest.CaptureFixture[str
     assert {s["type"]: s["action"] for s in entry["schemas"]} == dict.fromkeys(
         SUITE_TYPES, "to rewrite"
     )
-    assert digest(old_bag) == before
-    assert sorted(p.name for p in old_bag.parent.iterdir()) == ["old"]
+    assert digest(legacy_bag) == before
+    assert sorted(p.name for p in legacy_bag.parent.iterdir()) == ["legacy"]
 
 
 def test_copy_decodes_in_foxglove_message_for_message(
-    node: str, old_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    node: str, legacy_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    before, kept = digest(old_bag), contents(old_bag)
+    before, kept = digest(legacy_bag), contents(legacy_bag)
     copy = tmp_path / "fixed"
-    code, out, err = run_cli(capsys, "fix-schemas", str(old_bag), "--out", str(copy))
+    code, out, err = run_cli(capsys, "fix-schemas", str(legacy_bag), "--out", str(copy))
     assert code == 0, err
     assert "3 schema(s) rewritten" in out
-    assert digest(old_bag) == before  # the original is left as it was
-    assert (copy / "metadata.yaml").read_bytes() == (old_bag / "metadata.yaml").read_bytes()
+    assert digest(legacy_bag) == before  # the original is left as it was
+    assert (copy / "metadata.yaml").read_bytes() == (legacy_bag / "metadata.yaml").read_bytes()
     assert contents(copy) == kept
     store = SchemaStore()
     assert schemas(copy) == {t: store.get(t).text for t in SUITE_TYPES}  # as written today
     decoded = decode(copy, node)
     written = assert_complete(decoded, copy)
-    # Foxglove's decoding of the copy == the suite's decoding of the old bag, message
+    # Foxglove's decoding of the copy == the suite's decoding of the legacy bag, message
     # for message
-    assert assert_same_messages(decoded, old_bag) == written
+    assert assert_same_messages(decoded, legacy_bag) == written
 
 
 def test_in_place_is_complete_and_idempotent(
-    node: str, old_bag: Path, capsys: pytest.CaptureFixture[str]
+    node: str, legacy_bag: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    kept, yaml = contents(old_bag), (old_bag / "metadata.yaml").read_bytes()
-    code, out, err = run_cli(capsys, "fix-schemas", str(old_bag))
+    kept, yaml = contents(legacy_bag), (legacy_bag / "metadata.yaml").read_bytes()
+    code, out, err = run_cli(capsys, "fix-schemas", str(legacy_bag))
     assert code == 0, err
     assert "rewritten in rosbag2's layout in place" in out
-    assert contents(old_bag) == kept
-    assert (old_bag / "metadata.yaml").read_bytes() == yaml
-    assert sorted(p.name for p in old_bag.iterdir()) == ["metadata.yaml", "old_0.mcap"]
-    assert assert_complete(decode(old_bag, node), old_bag)
-    after = digest(old_bag)
-    code, out, _ = run_cli(capsys, "fix-schemas", str(old_bag))
+    assert contents(legacy_bag) == kept
+    assert (legacy_bag / "metadata.yaml").read_bytes() == yaml
+    assert sorted(p.name for p in legacy_bag.iterdir()) == ["legacy_0.mcap", "metadata.yaml"]
+    assert assert_complete(decode(legacy_bag, node), legacy_bag)
+    after = digest(legacy_bag)
+    code, out, _ = run_cli(capsys, "fix-schemas", str(legacy_bag))
     assert code == 0 and "nothing rewritten" in out
-    assert digest(old_bag) == after
+    assert digest(legacy_bag) == after
 
 
 def test_a_failed_rewrite_leaves_the_original(
-    old_bag: Path, monkeypatch: pytest.MonkeyPatch
+    legacy_bag: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Crash safety: the new file is complete and checked before it replaces the old."""
-    before = digest(old_bag)
+    before = digest(legacy_bag)
 
     def fail(*args: Any) -> None:
         raise BagWriteError("simulated failure after the temporary file was written")
 
     monkeypatch.setattr(fix_module, "_check", fail)
     with pytest.raises(BagWriteError, match="simulated"):
-        fix_bag_schemas(old_bag)
-    assert digest(old_bag) == before
-    assert sorted(p.name for p in old_bag.iterdir()) == ["metadata.yaml", "old_0.mcap"]
+        fix_bag_schemas(legacy_bag)
+    assert digest(legacy_bag) == before
+    assert sorted(p.name for p in legacy_bag.iterdir()) == ["legacy_0.mcap", "metadata.yaml"]
 
 
 @pytest.mark.ros
@@ -171,7 +171,7 @@ def test_attachments_metadata_and_channel_metadata_kept(node: str, tmp_path: Pat
     source = tmp_path / "plain.mcap"
     with source.open("wb") as stream:
         writer = Writer(stream, chunk_size=2048)
-        writer.start(profile="ros2", library="an old nutation_sim")
+        writer.start(profile="ros2", library="a legacy nutation_sim")
         schema = writer.register_schema(imu, "ros2msg", legacy_text(store, imu).encode())
         meta = {"offered_qos_profiles": "", "topic_type_hash": "", "note": "kept"}
         imu_channel = writer.register_channel("/imu", "cdr", schema, meta)
@@ -226,16 +226,16 @@ def test_attachments_metadata_and_channel_metadata_kept(node: str, tmp_path: Pat
 
 
 def test_bad_input_one_line_exit_2(
-    old_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    legacy_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     code, _, err = run_cli(capsys, "fix-schemas", str(tmp_path / "missing"))
     assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     (tmp_path / "taken").mkdir()
-    code, _, err = run_cli(capsys, "fix-schemas", str(old_bag), "--out", str(tmp_path / "taken"))
+    code, _, err = run_cli(capsys, "fix-schemas", str(legacy_bag), "--out", str(tmp_path / "taken"))
     assert code == 2 and "already exists" in err
-    mcap = old_bag / "old_0.mcap"
+    mcap = legacy_bag / "legacy_0.mcap"
     mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
-    before = digest(old_bag)
-    code, _, err = run_cli(capsys, "fix-schemas", str(old_bag))
+    before = digest(legacy_bag)
+    code, _, err = run_cli(capsys, "fix-schemas", str(legacy_bag))
     assert code == 2 and "recover" in err and len(err.strip().splitlines()) == 1
-    assert digest(old_bag) == before
+    assert digest(legacy_bag) == before

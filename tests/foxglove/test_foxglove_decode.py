@@ -95,12 +95,12 @@ def test_simulate_bag_decodes_in_foxglove(node: str, tmp_path: Path) -> None:
     assert assert_same_messages(decoded, bag) == written
 
 
-def test_old_form_is_what_foxglove_refused(node: str, tmp_path: Path) -> None:
-    """The test can fail: a bag with the suite's former schemas is refused by the same
-    stack, with the error the issue quotes."""
+def test_legacy_form_is_what_foxglove_refuses(node: str, tmp_path: Path) -> None:
+    """The test can fail: a bag with legacy schemas (``MSG: pkg/msg/Type``) is refused
+    by the same stack, with Foxglove's error for a missing definition."""
     from foxglove_stack import LegacyStore
 
-    bag = tmp_path / "old"
+    bag = tmp_path / "legacy"
     write_sim_bag(bag, LegacyStore())
     decoded = decode(bag, node)
     assert not decoded.ok
@@ -128,7 +128,7 @@ def test_recorder_bag_decodes_in_foxglove(node: str, tmp_path: Path) -> None:
     for topic, msgs in sent.items():
         got = [foxglove_plain(e["message"]) for e in decoded.messages[topic]]
         assert got == [plain(m) for m in msgs], topic
-    # the fields the issue names, spelled out
+    # the rates and the slider position, spelled out
     state = decoded.messages["/damper_state"][7]["message"]
     assert (state["p"], state["q"], state["r"], state["y"]) == (18.75, 0.1 * 7, -0.05 * 7, 1e-4 * 7)
     assert stamp_ns(state["header"]) == 7 * 5_000_000 + 1_000_000_000

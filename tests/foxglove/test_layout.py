@@ -34,7 +34,7 @@ def test_layout_structure() -> None:
                 assert series["value"].startswith("/") and "." in series["value"]
 
 
-def test_layout_plots_what_the_issue_asks_for() -> None:
+def test_layout_plots_the_rates_slider_estimate_and_attitude() -> None:
     layout = load_layout()
     plotted = {f"{topic}.{path}" for _, topic, path in message_paths(layout)}
     for wanted in (

@@ -493,7 +493,7 @@ def test_executable_takes_case_file_and_exits_cleanly(ros: RosHarness, repo_root
 
 
 def test_prior_from_an_asymmetric_prediction(ros: RosHarness) -> None:
-    """Issue 11.4: the estimator's prior nutation frequency for an asymmetric body is
+    """The estimator's prior nutation frequency for an asymmetric body is
     the prediction's nutation root (DecayPrediction.nutation_frequency), not the
     paper's p (sigma - 1), and its inertia keeps Iz != Iy."""
     from nutation_sim.config.paramfile import load_parameters
@@ -508,5 +508,5 @@ def test_prior_from_an_asymmetric_prediction(ros: RosHarness) -> None:
     node = make_estimator(ros)
     node._on_prediction(prediction_to_msg(pred, time_msg(0.0), "body"))
     assert pred.nutation_root is not None
-    assert node._prior(node._values) == pytest.approx(pred.nutation_root.imag)
-    assert node._inertia == pytest.approx((asym.inertia_spin, 0.4, 0.45))
+    assert node._session.prior() == pytest.approx(pred.nutation_root.imag)
+    assert node._session.inertia == pytest.approx((asym.inertia_spin, 0.4, 0.45))

@@ -1,4 +1,4 @@
-"""Every executable survives the signals ``ros2 launch`` sends on Ctrl-C (issue 11.2).
+"""Every executable survives the signals ``ros2 launch`` sends on Ctrl-C.
 
 Ctrl-C under launch: the terminal sends SIGINT to the whole process group, then
 launch forwards its own SIGINT to each child, and escalates to SIGTERM after 5 s.
@@ -40,7 +40,7 @@ from ament_index_python.packages import get_package_prefix
 
 from nutation_sim.bag import bag_info
 
-# 20 runs per executable and sequence (issue 11); CI's second and third runs of the
+# 20 runs per executable and sequence; CI's second and third runs of the
 # same suite (jazzy, docker) may ask for fewer with NUTATION_SIGNAL_REPETITIONS.
 REPETITIONS = int(os.environ.get("NUTATION_SIGNAL_REPETITIONS", "20"))
 MAX_SPACING = 0.050  # [s] between the group's SIGINT and the child's signal

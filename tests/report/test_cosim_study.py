@@ -25,7 +25,8 @@ def test_coupling_error_orders_are_the_stated_ones() -> None:
     assert 1.7 < orders["predictor"]["frequency"] < 2.4, orders
     assert 0.8 < orders["zoh"]["t_hat"] < 1.2, orders
     assert 0.8 < orders["zoh"]["frequency"] < 1.2, orders
-    # And the size: at 2 ms the predictor is far inside issue 12's 1 % / 0.1 %.
+    # And the size: at 2 ms the predictor is far inside the co-simulation's tolerances
+    # (1 % on t_hat, 0.1 % on the nutation frequency).
     first = next(p for p in result.points if p.coupling == "predictor" and p.step == 0.002)
     assert abs(first.t_hat_error) < 1e-4 and abs(first.frequency_error) < 1e-5
     assert first.momentum_drift < 1e-8

@@ -6,7 +6,9 @@ Starts the ``damper`` and a host (``host``, built in; or ``basilisk_host`` with
 host:=basilisk and the Basilisk extra installed), optionally the recorder. The host
 owns time (/clock) and holds step 0 until the damper (and, when recording, the
 recorder) listen; after ``duration`` simulated seconds it ends. The same as
-``nutation-sim cosim``, which also compares the bag.
+``nutation-sim cosim``, which also compares the bag. The hub's default mass and the
+recorded topics are the package's (``config.shipped.DEFAULT_BODY_MASS``,
+``orchestration.cosim.COSIM_TOPICS``).
 """
 
 from launch import LaunchDescription
@@ -15,6 +17,9 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
+
+from nutation_sim.config.shipped import DEFAULT_BODY_MASS
+from nutation_sim.orchestration.cosim import COSIM_TOPICS
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -48,7 +53,9 @@ def generate_launch_description() -> LaunchDescription:
             DeclareLaunchArgument(
                 "duration", default_value="8.0", description="Simulated time [s]; 0 = no end"
             ),
-            DeclareLaunchArgument("body_mass", default_value="20.0", description="Hub mass [kg]"),
+            DeclareLaunchArgument(
+                "body_mass", default_value=str(DEFAULT_BODY_MASS), description="Hub mass [kg]"
+            ),
             DeclareLaunchArgument(
                 "coupling", default_value="predictor", description="predictor or zoh"
             ),
@@ -95,13 +102,7 @@ def generate_launch_description() -> LaunchDescription:
                     {
                         "use_sim_time": True,
                         "output": LaunchConfiguration("bag"),
-                        "topics": [
-                            "imu",
-                            "slider_state",
-                            "body_motion",
-                            "damper_wrench",
-                            "decay_prediction",
-                        ],
+                        "topics": list(COSIM_TOPICS),
                     },
                 ],
                 condition=IfCondition(record),

@@ -1,12 +1,11 @@
-"""Rewrite the schemas of bags written before the rosbag2 layout (``bag fix-schemas``).
+"""Rewrite legacy ``ros2msg`` schemas in the rosbag2 layout (``bag fix-schemas``).
 
-Up to December 2026 the suite wrote ``ros2msg`` schemas whose dependency sections
-read ``MSG: pkg/msg/Type``, in order of first use, with no newline before each
-delimiter. rosbags and ``mcap_ros2`` read them; Foxglove's parser does not (it finds
-no definition for the ``pkg/Type`` a field names). :func:`fix_bag_schemas`
-rewrites each such schema in the layout rosbag2 writes
+A legacy schema's dependency sections read ``MSG: pkg/msg/Type``, in order of first
+use, with no newline before each delimiter. rosbags and ``mcap_ros2`` read them;
+Foxglove's parser does not (it finds no definition for the ``pkg/Type`` a field
+names). :func:`fix_bag_schemas` rewrites each such schema in the layout rosbag2 writes
 (:mod:`nutation_sim.bag.schemas`), from the bag's own definitions (never from
-the installed packages, which may have changed since).
+the installed packages, which may differ from the ones the bag was written with).
 
 Nothing else changes: every message (channel, sequence, log and publish time,
 bytes), every metadata record and attachment, the header's profile and library,
@@ -121,14 +120,14 @@ class FixReport:
 
 
 def is_legacy_schema(encoding: str, text: str) -> bool:
-    """True for a ``ros2msg`` schema with a ``MSG: pkg/msg/Type`` section (the old form)."""
+    """True for a ``ros2msg`` schema with a ``MSG: pkg/msg/Type`` section (the legacy form)."""
     return encoding == "ros2msg" and _LEGACY_HEADER.search(text) is not None
 
 
 def rosbag2_text(type_name: str, text: str, *, where: str) -> str:
-    """An old-form schema in rosbag2's layout, from its own sections.
+    """A legacy schema in rosbag2's layout, from its own sections.
 
-    The old form kept each ``.msg`` text whole, ending with a newline, between its
+    The legacy form keeps each ``.msg`` text whole, ending with a newline, between its
     ``MSG:`` line and the next delimiter, so each section's text is taken exactly.
     """
     pieces = _SECTION.split(text)
@@ -327,7 +326,7 @@ def _bag_files(bag: Path) -> tuple[list[Path], bool]:
 def fix_bag_schemas(
     bag: Path | str, *, out: Path | str | None = None, dry_run: bool = False
 ) -> FixReport:
-    """Rewrite every old-form schema of ``bag`` (a bag directory or one ``.mcap`` file).
+    """Rewrite every legacy schema of ``bag`` (a bag directory or one ``.mcap`` file).
 
     ``out``: write a complete copy there (a new directory, or a new file for a single
     ``.mcap``) and leave ``bag`` untouched; otherwise rewrite in place. ``dry_run``:

@@ -21,8 +21,8 @@ bounded strings are not), primitives left out. Two leniencies that rosbag2 has n
 and that change nothing for a valid ``.msg``: ``Header`` alone means
 ``std_msgs/Header`` (ROS 1 shorthand), and ``wstring`` is a primitive.
 
-Bags written before this layout (``MSG: pkg/msg/Type``, no blank line, order of
-first use) still read: :func:`split_definition` takes either form;
+Bags in the legacy layout (``MSG: pkg/msg/Type``, no blank line, order of first
+use) read too: :func:`split_definition` takes either form;
 ``nutation-sim bag fix-schemas`` rewrites them (:mod:`nutation_sim.bag.fix_schemas`).
 
 Definitions come from three sources, first match wins:

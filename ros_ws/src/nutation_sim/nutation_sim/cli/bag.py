@@ -8,9 +8,9 @@ refused. Exit code 0 for a sound bag, 1 for a damaged one that was described,
 ``bag recover BAG [--json]`` rewrites the files a killed recorder left, keeping
 the originals as ``*.orig``. Exit code 0 when the bag is readable afterwards.
 
-``bag fix-schemas BAG [--out COPY] [--dry-run] [--json]`` rewrites the schemas of a
-bag written before the suite wrote rosbag2's layout (``MSG: pkg/msg/Type``, which
-Foxglove cannot decode), in place (crash-safe) or into a copy, losing nothing.
+``bag fix-schemas BAG [--out COPY] [--dry-run] [--json]`` rewrites a bag's legacy
+schemas (``MSG: pkg/msg/Type`` sections, which Foxglove cannot decode) in rosbag2's
+layout, in place (crash-safe) or into a copy, losing nothing.
 Exit code 0 (also when there was nothing to rewrite).
 """
 
@@ -54,9 +54,9 @@ def register(subparsers: Any) -> None:
 
     fix = commands.add_parser(
         "fix-schemas",
-        help="rewrite old schemas (MSG: pkg/msg/Type) as rosbag2 writes them, for Foxglove",
-        description="Rewrite the ros2msg schemas of a bag the suite wrote before it used "
-        "rosbag2's layout, so that Foxglove and Lichtblick decode it. Messages, metadata "
+        help="rewrite legacy schemas (MSG: pkg/msg/Type) as rosbag2 writes them, for Foxglove",
+        description="Rewrite the legacy ros2msg schemas of a bag (MSG: pkg/msg/Type sections) "
+        "in rosbag2's layout, so that Foxglove and Lichtblick decode it. Messages, metadata "
         "records, attachments, channel metadata and metadata.yaml are kept.",
     )
     fix.add_argument("bag", help="bag directory (or a single .mcap file)")

@@ -19,11 +19,12 @@ from pathlib import Path
 from typing import Any
 
 from nutation_sim.errors import InputFileError, ParameterError
+from nutation_sim.orchestration.cosim import HOST_EXECUTABLES
 
 __all__ = ["HOSTS", "register", "run"]
 
-#: --host choice -> executable.
-HOSTS: dict[str, str] = {"builtin": "host", "basilisk": "basilisk_host"}
+#: --host choice -> executable (:data:`nutation_sim.orchestration.cosim.HOST_EXECUTABLES`).
+HOSTS = HOST_EXECUTABLES
 
 
 def register(subparsers: Any) -> None:

@@ -12,11 +12,9 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib
 import json
 import math
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -73,6 +71,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         default=1,
         help="batch fit: 1 = nutation only, 2 = nutation plus the slider mode",
     )
+    _add_model_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """The body, the gyro and the online filter's priors and limits."""
     parser.add_argument(
         "--inertia",
         type=float,
@@ -115,7 +119,6 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="online filter: the bias drifts as a Gauss-Markov process of standard "
         "deviation SIGMA [rad/s] and correlation time TAU [s] (default: constant)",
     )
-    parser.set_defaults(func=run)
 
 
 def read_csv_rates(path: Path) -> Telemetry:
@@ -190,24 +193,23 @@ def _check_time(t: np.ndarray, source: str, *, first_line: int | None = None) ->
 
 
 def read_bag_rates(path: Path, topic: str) -> Telemetry:
-    """Rates of ``topic`` through ``nutation_sim.bag.read_rates(path, topic)``.
+    """Rates of ``topic`` in the bag at ``path``
+    (:func:`nutation_sim.suite.telemetry.read_rates`).
 
-    The bag layer is imported only here, so that ``fit`` works on CSV files without
-    it; a build without it (or without that function) gets a one-line BagError.
+    The bag reader is imported only here, so that ``fit`` on a CSV file never loads
+    the bag layer and works without it.
+
+    Raises:
+        BagError: the bag reader cannot be imported (a one-line message), or the
+            bag's own errors.
     """
     try:
-        bag_layer = importlib.import_module("nutation_sim.bag")
-    except (ImportError, SyntaxError) as exc:
+        from nutation_sim.suite.telemetry import read_rates
+    except ImportError as exc:
         raise BagError(
-            f"reading bags needs nutation_sim.bag, which cannot be imported: {exc}"
+            f"reading bags needs nutation_sim.suite.telemetry, which cannot be imported: {exc}"
         ) from None
-    reader: Callable[[Path, str], Telemetry] | None = getattr(bag_layer, "read_rates", None)
-    if reader is None:
-        raise BagError(
-            "reading bags needs nutation_sim.bag.read_rates(path, topic), "
-            "which this build does not provide"
-        )
-    rates = reader(path, topic)
+    rates = read_rates(path, topic)
     _check_time(rates.t, f"{path} [{topic}]")
     return rates
 

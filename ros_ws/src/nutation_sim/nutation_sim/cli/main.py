@@ -5,6 +5,10 @@ Each subcommand lives in its own module of this package and exposes
 function ``(args: argparse.Namespace) -> int`` returning the exit code.
 Domain errors (:class:`~nutation_sim.errors.NutationSimError`) become a one-line
 message on stderr and exit code 2; argparse's own usage errors also exit with 2.
+
+Only the module of the subcommand named on the command line is imported (the
+modules pull in numpy, scipy, the bag layer...): a command starts in the time its
+own imports take. ``--help``, ``--version`` and an unknown command load them all.
 """
 
 from __future__ import annotations
@@ -37,7 +41,16 @@ SUBCOMMAND_MODULES = (
 EXIT_USAGE = 2
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _requested(argv: Sequence[str] | None) -> tuple[str, ...]:
+    """The subcommand modules ``argv`` needs: the one it starts with when that is a
+    known subcommand, else all of them (for the top-level help, version and errors)."""
+    if argv and argv[0] in SUBCOMMAND_MODULES:
+        return (argv[0],)
+    return SUBCOMMAND_MODULES
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser for ``argv`` (None: every subcommand, as for ``--help``)."""
     parser = argparse.ArgumentParser(
         prog="nutation-sim",
         description="Spinning vehicle with a sliding mass-spring nutation damper "
@@ -45,11 +58,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMAND_MODULES:
+    names = _requested(argv)
+    for name in names:
         try:
             module = importlib.import_module(f"nutation_sim.cli.{name}")
         except ModuleNotFoundError as exc:
             if exc.name == f"nutation_sim.cli.{name}":
+                if len(names) == 1:  # not installed: argparse lists what is
+                    return build_parser(None)
                 continue
             # A dependency of this one subcommand is missing: keep the others
             # working and say what is missing when this one is asked for.
@@ -79,7 +95,9 @@ def _register_unavailable(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    if argv is None:
+        argv = sys.argv[1:]
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
         parser.print_help(sys.stderr)

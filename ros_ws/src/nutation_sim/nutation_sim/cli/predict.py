@@ -17,6 +17,7 @@ from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core.analytic import Prediction, predict
 from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.params import DEFAULT_SLIDER_TRAVEL, MODELS, MOUNTS, DamperParameters, Model
+from nutation_sim.core.serialise import finite_or_none
 from nutation_sim.errors import ParameterError
 
 __all__ = [
@@ -245,16 +246,6 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(func=run)
 
 
-def _finite_or_none(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_finite_or_none(v) for v in value]
-    return value
-
-
 def _fmt(value: float | None, unit: str, spec: str = ".6g") -> str:
     return "n/a" if value is None else f"{value:{spec}} {unit}"
 
@@ -306,7 +297,7 @@ def run(args: argparse.Namespace) -> int:
     params, model, initial, r_given = parameters_from_args(args)
     prediction = predict(params, model, initial.r if r_given else None)
     if args.json:
-        print(json.dumps(_finite_or_none(prediction.to_dict()), allow_nan=False))
+        print(json.dumps(finite_or_none(prediction.to_dict()), allow_nan=False))
     else:
         print(format_table(prediction))
     return 0

@@ -33,6 +33,7 @@ import numpy as np
 
 from nutation_sim.cli.predict import add_parameter_arguments, parameters_from_args
 from nutation_sim.core.analytic import approx_damping_time, damping_time_grid, dynamic_groups
+from nutation_sim.core.serialise import finite_or_none
 from nutation_sim.errors import NutationSimError, ParameterError
 
 __all__ = ["AXES", "Axis", "SweepResult", "parse_axis", "register", "run", "run_sweep"]
@@ -236,16 +237,6 @@ def _approx_not_applicable(iz_ratio: float, sigmas: np.ndarray) -> dict[str, str
 # Outputs
 
 
-def _num(value: float) -> float | None:
-    return float(value) if math.isfinite(value) else None
-
-
-def _nested(values: np.ndarray) -> Any:
-    if values.ndim == 0:
-        return _num(float(values))
-    return [_nested(v) for v in values]
-
-
 def result_json(result: SweepResult) -> dict[str, Any]:
     """JSON form; t_hat nested by axis in ORDER, null where not finite (inf: unstable)."""
     return {
@@ -257,8 +248,8 @@ def result_json(result: SweepResult) -> dict[str, Any]:
         "points": result.points,
         "elapsed": result.elapsed,
         "unstable_or_undamped": int(np.count_nonzero(np.isinf(result.t_hat))),
-        "t_hat": _nested(result.t_hat),
-        "t_hat_approx": _nested(result.t_hat_approx),
+        "t_hat": finite_or_none(result.t_hat.tolist()),
+        "t_hat_approx": finite_or_none(result.t_hat_approx.tolist()),
         "not_applicable": dict(result.not_applicable),
         "optima": result.optima(),
         "units": {"t_hat": "s", "spin_rate": "rad/s"},

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from nutation_sim.cli.predict import add_parameter_arguments, parameters_from_args
+from nutation_sim.config.paramwriter import write_parameter_file
 from nutation_sim.errors import ParameterError
 
 __all__ = ["register", "run"]
@@ -99,20 +100,11 @@ def _fill_starting_values(args: argparse.Namespace) -> argparse.Namespace:
     return ns
 
 
-def _yaml(result: Any, initial_r: float) -> str:
-    lines = [
-        "# Tuned by `nutation-sim tune` "
-        f"(objective {result.objective}, y_max {result.amplitude}, r0 {initial_r:g} rad/s).",
-        "/**:",
-        "  ros__parameters:",
-        f"    model: {result.model}",
-    ]
-    for key, value in result.parameters.to_dict().items():
-        lines.append(
-            f"    {key}: {value!r}" if not isinstance(value, str) else f"    {key}: {value}"
-        )
-    lines.append(f"    initial.r: {initial_r!r}")
-    return "\n".join(lines) + "\n"
+def _comment(result: Any, initial_r: float) -> str:
+    return (
+        "Tuned by `nutation-sim tune` "
+        f"(objective {result.objective}, y_max {result.amplitude}, r0 {initial_r:g} rad/s)."
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -139,8 +131,13 @@ def run(args: argparse.Namespace) -> int:
         grid=(args.grid, args.grid),
     )
     if args.write_params is not None:
-        args.write_params.parent.mkdir(parents=True, exist_ok=True)
-        args.write_params.write_text(_yaml(result, initial.r), encoding="utf-8")
+        write_parameter_file(
+            args.write_params,
+            result.parameters,
+            model,
+            initial_r=initial.r,
+            comment=_comment(result, initial.r),
+        )
     if args.json:
         out = result.to_dict()
         if args.write_params is not None:

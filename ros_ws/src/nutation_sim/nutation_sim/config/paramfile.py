@@ -37,6 +37,7 @@ __all__ = [
     "IGNORED_PREFIXES",
     "INITIAL_KEYS",
     "PHYSICS_KEYS",
+    "hub_inertia",
     "load_parameter_file",
     "load_parameters",
     "parameters_from_mapping",
@@ -215,6 +216,14 @@ def parameters_from_mapping(
             y_dot=initial.get("y_dot", 0.0),
         ),
     )
+
+
+def hub_inertia(mapping: Mapping[str, Any]) -> tuple[float, float, float]:
+    """(Ix, Iy, Iz) [kg m^2] of ``inertia.spin``, ``inertia.transverse`` and
+    ``inertia.transverse_z``, an Iz of 0 (or none given) meaning Iz = Iy, as
+    :meth:`~nutation_sim.core.DamperParameters.from_dict` reads it."""
+    ix, iy = float(mapping["inertia.spin"]), float(mapping["inertia.transverse"])
+    return ix, iy, float(mapping.get("inertia.transverse_z") or iy)
 
 
 def load_parameters(

@@ -61,41 +61,41 @@ M = 5 m. :func:`added_mass_ratio` computes it for any rail; hosts with g above t
 limit need an implicit (iterated) coupling, which this lockstep does not do.
 
 End stops, pinning and restitution follow :mod:`nutation_sim.core.integrator`:
-crossings are located on the Dormand-Prince dense output (its tableau is reused
-from there), the rail velocity is reversed with the coefficient of restitution,
-a rebound shorter than ``pin_time`` pins the slider (y = +-L, y' = 0, the contact
-force solved for) until the stop would have to pull. Against a prescribed body
-the impact impulse is -(1 + e) m y' (the body's recoil reaches the slider
-through the host's next motion, not inside the impact); the impulse enters the
-interval's wrench. A non-finite result holds the last finite state, flags
-DIVERGED and answers a zero wrench until :meth:`RailEffector.reset`: nothing
-non-finite is ever returned.
+crossings are located on the Dormand-Prince dense output
+(:mod:`nutation_sim.core.integrator.stepper`), the rail velocity is reversed with
+the coefficient of restitution, a rebound shorter than ``pin_time`` pins the
+slider (y = +-L, y' = 0, the contact force solved for) until the stop would have
+to pull. Against a prescribed body the impact impulse is -(1 + e) m y' (the
+body's recoil reaches the slider through the host's next motion, not inside the
+impact); the impulse enters the interval's wrench. A non-finite result holds the
+last finite state, flags DIVERGED and answers a zero wrench until
+:meth:`RailEffector.reset`: nothing non-finite is ever returned.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.optimize import brentq
 
-from nutation_sim.core.integrator import (
-    _A,
-    _B,
-    _E,
-    _MAX_FACTOR,
-    _MIN_FACTOR,
-    _P,
-    _SAFETY,
+from nutation_sim.core.integrator.state import (
     CONTACT_LOWER,
     CONTACT_NONE,
     CONTACT_UPPER,
     STATUS_DIVERGED,
     STATUS_END_STOP,
     STATUS_PINNED,
+)
+from nutation_sim.core.integrator.stepper import (
+    StateFn,
+    dense_output,
+    dormand_prince_step,
+    grow_factor,
+    root_finder,
+    shrink_factor,
 )
 from nutation_sim.core.params import DamperParameters
 from nutation_sim.errors import ParameterError
@@ -109,7 +109,6 @@ __all__ = [
     "Wrench",
     "added_mass_ratio",
     "cross",
-    "dormand_prince_step",
 ]
 
 Vector3 = tuple[float, float, float]
@@ -269,44 +268,6 @@ def added_mass_ratio(
 
 
 # ---------------------------------------------------------------------------------
-# One Dormand-Prince 5(4) step on plain lists (the integrator's tableau)
-
-StateFn = Callable[[float, list[float]], list[float]]
-
-
-def dormand_prince_step(
-    f: StateFn, s: float, x: list[float], f0: list[float], h: float
-) -> tuple[list[float], list[float], list[list[float]]]:
-    """One step of the embedded pair from (s, x) with f0 = f(s, x).
-
-    Returns (x_new, error estimate per component, the seven stage derivatives for
-    the dense output). The tableau is :mod:`nutation_sim.core.integrator`'s.
-    """
-    c = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0)
-    ks = [f0]
-    for i in range(1, 6):
-        row = _A[i]
-        xi = [xj + h * sum(row[j] * ks[j][n] for j in range(i)) for n, xj in enumerate(x)]
-        ks.append(f(s + c[i] * h, xi))
-    x_new = [xj + h * sum(_B[j] * ks[j][n] for j in range(6)) for n, xj in enumerate(x)]
-    ks.append(f(s + h, x_new))
-    err = [h * sum(_E[j] * ks[j][n] for j in range(7)) for n in range(len(x))]
-    return x_new, err, ks
-
-
-def _dense(x: list[float], ks: list[list[float]], h: float) -> Callable[[float], list[float]]:
-    q = np.asarray(ks).T @ _P
-    x_arr = np.asarray(x)
-
-    def at(theta: float) -> list[float]:
-        powers = np.array([theta, theta**2, theta**3, theta**4])
-        out: list[float] = (x_arr + h * (q @ powers)).tolist()
-        return out
-
-    return at
-
-
-# ---------------------------------------------------------------------------------
 # The effector
 
 
@@ -366,6 +327,7 @@ class RailEffector:
         self.coupling: Coupling = coupling  # type: ignore[assignment]
         self.initial = (float(initial_y), float(initial_y_dot))
         self.rtol, self.atol = float(rtol), float(atol)
+        self._brentq = root_finder()
         self.reset()
 
     # -- public API ----------------------------------------------------------------
@@ -566,18 +528,14 @@ class RailEffector:
             x_new, err, ks = dormand_prince_step(f, s, x, f0, step)
             norm = self._error_norm(x, x_new, err)
             if not (math.isfinite(norm) and all(math.isfinite(v) for v in x_new)) or norm > 1.0:
-                sub = step * (
-                    _MIN_FACTOR
-                    if not math.isfinite(norm)
-                    else max(_MIN_FACTOR, _SAFETY * norm**-0.2)
-                )
+                sub = step * shrink_factor(norm)
                 rejections += 1
                 if rejections > 200 or sub < 1e-15 * max(1.0, h):
                     self.diverged = True
                     return None
                 continue
             rejections = 0
-            factor = _MAX_FACTOR if norm == 0.0 else min(_MAX_FACTOR, _SAFETY * norm**-0.2)
+            factor = grow_factor(norm)
             if not last or step >= sub:
                 sub = step * factor
             if pinned:
@@ -611,7 +569,7 @@ class RailEffector:
         self, kin: _Kinematics, s: float, step: float, x: list[float], ks: list[list[float]]
     ) -> tuple[float, list[float]]:
         """The substep crossed a stop: move to the crossing and apply the impact."""
-        at = _dense(x, ks, step)
+        at = dense_output(x, ks, step)
         travel = self.config.travel
         side = 1 if at(1.0)[0] > 0 else -1
 
@@ -619,7 +577,7 @@ class RailEffector:
             return side * at(theta)[0] - travel
 
         theta = (
-            float(brentq(gap, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps))
+            float(self._brentq(gap, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps))
             if gap(0.0) < 0.0
             else 0.0
         )
@@ -664,7 +622,7 @@ class RailEffector:
         def push(sl: float) -> float:
             return side * self._free_accel(kin, sl, y, 0.0)
 
-        s_rel = s if push(s) <= 0.0 else float(brentq(push, s, s + step, xtol=1e-15))
+        s_rel = s if push(s) <= 0.0 else float(self._brentq(push, s, s + step, xtol=1e-15))
         x_rel = [y, 0.0, *x[2:]]
         if s_rel > s:
             f = self._rhs(kin, True)

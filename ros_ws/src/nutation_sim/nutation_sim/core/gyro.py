@@ -55,7 +55,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.signal
 from numpy.typing import ArrayLike
 
 from nutation_sim.core.params import DamperParameters
@@ -249,6 +248,10 @@ class Gyro:
         self._t0 = float(t0)
         self.saturated_count = 0
         self.dropped_count = 0
+        if spec.bias_instability > 0.0:
+            # The Gauss-Markov filter's module, loaded with the gyro that needs it: a
+            # real-time caller (the dynamics node) must not stall on its first sample.
+            import scipy.signal  # noqa: F401
 
     @property
     def bias(self) -> np.ndarray:
@@ -315,10 +318,10 @@ class Gyro:
                     gm[i] = phi[i] * gm[i - 1] + w[i]
             elif n > 1:
                 # Uniform steps: one linear filter per axis (fast for long series).
+                from scipy.signal import lfilter
+
                 a1 = float(phi[-1])
-                gm[1:] = scipy.signal.lfilter(
-                    [1.0], [1.0, -a1], w[1:], axis=0, zi=a1 * gm[0][None, :]
-                )[0]
+                gm[1:] = lfilter([1.0], [1.0, -a1], w[1:], axis=0, zi=a1 * gm[0][None, :])[0]
             self._gm = gm[-1].copy()
             out += gm
         if spec.rate_random_walk > 0.0 and n:

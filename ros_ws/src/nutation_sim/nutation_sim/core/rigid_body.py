@@ -6,8 +6,9 @@ hub's principal inertia I (about its own centre of mass, the body origin, withou
 the slider, as the suite's ``inertia.*``), and a constant wrench over each lockstep
 step (the effector's interval average plus any external torque). The origin is the
 hub's centre of mass, so its non-gravitational acceleration is F / M. Integration:
-adaptive Dormand-Prince 5(4) steps (:func:`nutation_sim.core.effector.dormand_prince_step`)
-to exactly the end of each step.
+adaptive Dormand-Prince 5(4) steps
+(:func:`nutation_sim.core.integrator.stepper.dormand_prince_step`) to exactly the
+end of each step.
 
 What the host reports at t_k (:meth:`RigidBody.motion`): w(t_k), the derivative
 w'(t_k) with the wrench held over the step that just ended (the host cannot know
@@ -26,9 +27,8 @@ from nutation_sim.core.effector import (
     BodyMotionSample,
     Vector3,
     Wrench,
-    dormand_prince_step,
 )
-from nutation_sim.core.integrator import _MAX_FACTOR, _MIN_FACTOR, _SAFETY
+from nutation_sim.core.integrator.stepper import dormand_prince_step, grow_factor, shrink_factor
 from nutation_sim.errors import IntegrationError, ParameterError
 
 __all__ = ["RigidBody"]
@@ -146,17 +146,13 @@ class RigidBody:
                 total += (err[j] / scale) ** 2
             norm = math.sqrt(total / len(x))
             if not (math.isfinite(norm) and all(math.isfinite(v) for v in x_new)) or norm > 1.0:
-                h = hh * (
-                    _MIN_FACTOR
-                    if not math.isfinite(norm)
-                    else max(_MIN_FACTOR, _SAFETY * norm**-0.2)
-                )
+                h = hh * shrink_factor(norm)
                 rejections += 1
                 if rejections > 200:
                     raise IntegrationError(f"rigid body: step size collapsed at t = {self.t!r} s")
                 continue
             rejections = 0
-            factor = _MAX_FACTOR if norm == 0.0 else min(_MAX_FACTOR, _SAFETY * norm**-0.2)
+            factor = grow_factor(norm)
             if not last or hh >= h:
                 h = hh * factor
             s = step if last else s + hh

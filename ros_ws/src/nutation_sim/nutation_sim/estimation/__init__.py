@@ -2,7 +2,9 @@
 
 - :func:`fit_decay`: batch fit (matrix pencil seed, nonlinear least squares).
 - :class:`OnlineDecayEstimator`: EKF on the elliptic nutation [w1, w2, alpha, Omega]
-  (two counter-rotating phasors with a common pole), one sample at a time.
+  (two counter-rotating phasors with a common pole), one sample at a time; the
+  filter itself (state, exact propagation, update) is
+  :mod:`~nutation_sim.estimation.phasor_filter`.
 - :mod:`~nutation_sim.estimation.crb`: the Cramer-Rao bounds they are measured against.
 - :class:`DecayFit`: the result, mirroring ``nutation_msgs/msg/DecayEstimate``.
 """

@@ -24,7 +24,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 from numpy.typing import ArrayLike
 
 from nutation_sim.errors import EstimationError, ParameterError
@@ -141,6 +140,14 @@ def _jacobian(
     return -np.concatenate((dm.real, dm.imag / k), axis=0)
 
 
+def load_solvers() -> None:
+    """Import the batch fit's solvers (scipy.optimize, scipy.linalg) now, for a caller
+    that must not stall on its first fit: their import takes longer than a node start,
+    so :func:`fit_decay` otherwise pays it on first use."""
+    import scipy.linalg
+    import scipy.optimize  # noqa: F401
+
+
 def refine(
     theta: np.ndarray,
     tau: np.ndarray,
@@ -150,6 +157,8 @@ def refine(
     bias: bool = False,
 ) -> np.ndarray:
     """Least-squares refinement of ``theta`` (layout of :class:`Solution`)."""
+    import scipy.optimize  # on first use: its import takes longer than a node start
+
     result = scipy.optimize.least_squares(
         _residuals,
         theta,
@@ -240,10 +249,9 @@ def _drop_constant_index(
     Neither nearness to s = 0 nor amplitude tells the two apart reliably: a slow
     nutation has a pole near 0 too, and an offset larger than the nutation (a gyro
     bias after the nutation has decayed, e.g. a fit restarted after a gap) is the
-    strongest pole. Dropping the nutation then seeded the refinement at s ~ 0, where
-    it converged to a near-constant pair of phasors standing in for the offset: on the
-    held-out case restarted after a gap (16 s, no samples from 6 to 9 s, offsets up to
-    A/4) in 60 of 100 runs, alpha ~ 0 with a confident-looking interval.
+    strongest pole. Dropping the nutation would seed the refinement at s ~ 0, where it
+    converges to a near-constant pair of phasors standing in for the offset (alpha ~ 0
+    with a confident-looking interval).
     """
     inside = (t >= stretch[0]) & (t <= stretch[1])
     tau, zs = t[inside] - stretch[0], z[inside]

@@ -8,12 +8,14 @@ counter-rotating phasors with a common pole,
                            w2(t + dt) = exp((alpha - i Omega) dt) w2(t).
 
 The state is [Re w1, Im w1, Re w2, Im w2, alpha, Omega] (``elliptic=False``: the
-circular [Re z, Im z, alpha, Omega]). It propagates exactly between any two sample
-times, so irregular steps and gaps need no special case. alpha and Omega are
-constants without process noise: the filter is then a recursive Gauss-Newton solution
-of the least-squares fit, and its covariance approaches the Cramer-Rao bound (the two
-extra states cost a few per cent of information once the record spans a nutation
-period, more below). Cost per sample is constant (a few 6x6 products).
+circular [Re z, Im z, alpha, Omega]), held by a
+:class:`~nutation_sim.estimation.phasor_filter.PhasorFilter`. It propagates exactly
+between any two sample times, so irregular steps and gaps need no special case.
+alpha and Omega are constants without process noise: the filter is then a
+recursive Gauss-Newton solution of the least-squares fit, and its covariance
+approaches the Cramer-Rao bound (the two extra states cost a few per cent of
+information once the record spans a nutation period, more below). Cost per sample
+is constant (a few 6x6 products).
 
 Start-up: the samples are buffered and fitted in batch (pencil + least squares,
 ``batch.solve``) when the buffer holds ``init_samples``, then each time it has grown by
@@ -69,7 +71,6 @@ import numpy as np
 
 from nutation_sim.errors import EstimationError, ParameterError
 from nutation_sim.estimation.batch import (
-    MAX_EXPONENT,
     Solution,
     bias_params,
     constant_offsets,
@@ -85,27 +86,25 @@ from nutation_sim.estimation.detection import (
     detection_threshold,
 )
 from nutation_sim.estimation.lateral import axis_ratio
+from nutation_sim.estimation.phasor_filter import LOCK_RADIANS, PhasorFilter
 from nutation_sim.estimation.result import DecayFit, FitStatus, build_fit, empty_fit
 
 METHOD = "ekf"
 # Floor of the filter's noise variance [rad^2/s^2] (1e-10 rad/s, far below any gyro),
 # so that noise-free or all-zero data cannot make the innovation covariance singular.
 MIN_NOISE_VAR = 1e-20
-LOCK_RADIANS = 0.3  # start the filter once sigma_alpha T and sigma_Omega T are below this
-# ... and (elliptic model) once the buffer spans this many nutation periods: over a
-# shorter span the counter-rotating phasor is poorly determined, and the filter, which
-# does not re-linearise past samples, would keep the linearisation error.
+# The filter starts once the start-up fit is within its linear range (LOCK_RADIANS)
+# and (elliptic model) the buffer spans this many nutation periods: over a shorter
+# span the counter-rotating phasor is poorly determined, and the filter, which does
+# not re-linearise past samples, would keep the linearisation error.
 LOCK_PERIODS = 0.5
 # With a gyro bias in the model (constant, or drifting too), a whole period: over less,
 # the offset trades off against the ellipse and the decay (the bound with the offset is
-# 2x at 0.37 periods), and the filters keep that start-up linearisation error. Measured
-# on the estimator node's case (spin table, r0 = 0.3 rad/s, 100 Hz, 0.02 rad/s noise,
-# offsets up to 0.075 rad/s): locked at half a period, the check filter (started from
-# the main one with a weak prior) went astray and the estimate never converged in 11 of
-# 30 runs with drift states, 14 of 40 without; at a whole period in none, converged
-# 0.1 s later (median 3.1 s). With drift states the start-up fit's offset is constant,
-# so a drift that moves it by more than DRIFT_LOCK_NOISE noise levels over a period
-# (a fast one, e.g. tau 5 s, sigma 2 s_g) keeps the half-period lock instead.
+# 2x at 0.37 periods), and the filters keep that start-up linearisation error; the
+# check filter, started from the main one with a weak prior, can then go astray and
+# keep the estimate from converging. With drift states the start-up fit's offset is
+# constant, so a drift that moves it by more than DRIFT_LOCK_NOISE noise levels over a
+# period (a fast one, e.g. tau 5 s, sigma 2 s_g) keeps the half-period lock instead.
 LOCK_PERIODS_BIAS = 1.0
 DRIFT_LOCK_NOISE = 0.5
 INIT_GROWTH = 1.5  # the start-up buffer is refitted each time it grows by this factor
@@ -115,107 +114,6 @@ CONSISTENCY_CHI2 = 6.63  # 99 % point of chi-square(1): main and check disagree 
 CHECK_MIN_SAMPLES = 8  # the check filter's samples before its estimate counts
 CHECK_STRIDE = 4  # after CHECK_FULL samples the check filter takes every 4th sample
 CHECK_FULL = 64  # (a diagnostic: about a quarter of the cost of a second filter)
-
-
-class _Filter:
-    """State, covariance and exact propagation of the (elliptic) nutation EKF.
-
-    x = [nutation block (``nutation_params``), then optionally the constant offset
-    (Re c, Im c) of z, then optionally the Gauss-Markov drift (Re g, Im g)]; the
-    measurement is z = w1 (+ w2) (+ c) (+ g). ``drift`` is (sigma^2 [rad^2/s^2] per
-    axis of z, already scaled by (1, k^2), and the correlation time [s]).
-    """
-
-    __slots__ = ("H", "P", "drift", "elliptic", "eye", "i_alpha", "n", "sum_q", "t", "x")
-
-    def __init__(
-        self,
-        x: np.ndarray,
-        P: np.ndarray,
-        t: float,
-        elliptic: bool,
-        drift: tuple[np.ndarray, float] | None = None,
-    ) -> None:
-        self.x, self.P, self.t, self.elliptic = x, P, t, elliptic
-        self.drift = drift
-        self.eye = np.eye(x.size)
-        m_nut = nutation_params(elliptic)
-        self.i_alpha = m_nut - 2
-        H = np.zeros((2, x.size))
-        H[0, 0] = H[1, 1] = 1.0
-        if elliptic:
-            H[0, 2] = H[1, 3] = 1.0
-        for j in range(m_nut, x.size, 2):  # offset and drift add to z
-            H[0, j] = H[1, j + 1] = 1.0
-        self.H = H
-        self.n = 0  # measurement updates
-        self.sum_q = 0.0  # sum of nu' S^-1 nu over them
-
-    def linear_over(self, span: float, scale: float) -> bool:
-        """Whether sigma_alpha span and sigma_Omega span (covariance times ``scale``)
-        are below LOCK_RADIANS: the phase and log-amplitude over ``span`` [s] are then
-        within the filter's linear range."""
-        ia = self.i_alpha
-        worst = max(float(self.P[ia, ia]), float(self.P[ia + 1, ia + 1]))
-        return math.sqrt(max(scale * worst, 0.0)) * span < LOCK_RADIANS
-
-    def copy(self, inflate: float) -> _Filter:
-        return _Filter(self.x.copy(), self.P * inflate, self.t, self.elliptic, self.drift)
-
-    def predict(self, t: float) -> None:
-        """Propagate state and covariance exactly to time t [s]."""
-        dt = t - self.t
-        if dt == 0.0:
-            return
-        x = self.x
-        ia = self.i_alpha
-        e = math.exp(min(x[ia] * dt, MAX_EXPONENT))
-        c, s = e * math.cos(x[ia + 1] * dt), e * math.sin(x[ia + 1] * dt)
-        ar, ai = c * x[0] - s * x[1], s * x[0] + c * x[1]
-        F = self.eye.copy()
-        F[0, 0], F[0, 1], F[1, 0], F[1, 1] = c, -s, s, c
-        F[0, ia], F[0, ia + 1], F[1, ia], F[1, ia + 1] = dt * ar, -dt * ai, dt * ai, dt * ar
-        new = x.copy()
-        new[0], new[1] = ar, ai
-        if self.elliptic:
-            br, bi = c * x[2] + s * x[3], -s * x[2] + c * x[3]
-            F[2, 2], F[2, 3], F[3, 2], F[3, 3] = c, s, -s, c
-            F[2, ia], F[2, ia + 1], F[3, ia], F[3, ia + 1] = dt * br, dt * bi, dt * bi, -dt * br
-            new[2], new[3] = br, bi
-        P_new = None
-        if self.drift is not None:
-            # Exact Gauss-Markov step of the drift states (the last two).
-            var, corr = self.drift
-            phi = math.exp(-dt / corr)
-            F[-2, -2] = F[-1, -1] = phi
-            new[-2:] = phi * x[-2:]
-            P_new = F @ self.P @ F.T
-            P_new[-2:, -2:] += np.diag(var * (1.0 - phi * phi))
-        self.x = new
-        self.P = F @ self.P @ F.T if P_new is None else P_new
-        self.t = t
-
-    def update(self, yr: float, yi: float, R: np.ndarray) -> float | None:
-        """Measurement update with y = Re z, Im z; returns nu' S^-1 nu (None: skipped)."""
-        x, P, H = self.x, self.P, self.H
-        zr, zi = H @ x
-        PH = P @ H.T
-        S = H @ PH + R
-        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-        if not (det > 0.0 and math.isfinite(det)):
-            return None  # numerically degenerate: skip rather than corrupt the state
-        Sinv = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
-        nu = np.array([yr - zr, yi - zi])
-        K = PH @ Sinv
-        self.x = x + K @ nu
-        # Joseph form: stays symmetric positive definite over long runs.
-        A = self.eye - K @ H
-        P = A @ P @ A.T + K @ R @ K.T
-        self.P = 0.5 * (P + P.T)
-        self.n += 1
-        chi = float(nu @ Sinv @ nu)
-        self.sum_q += chi
-        return chi
 
 
 def _check_bias_options(
@@ -256,7 +154,7 @@ class OnlineDecayEstimator:
         backward_reset: a time jump back by more than this [s] resets the filter.
         false_alarm: false-alarm probability of the NO_NUTATION test.
         elliptic: model the nutation as an ellipse (two counter-rotating phasors with
-            a common pole); False: one circular phasor (the former model).
+            a common pole); False: one circular phasor.
         min_periods: nutation periods of data (from the first used sample) before
             CONVERGED; the consistency check starts at half of it. 0 turns both off.
         bias: estimate a constant gyro offset per lateral axis (two more states,
@@ -272,19 +170,17 @@ class OnlineDecayEstimator:
         bridge_gaps: propagate the filter across a gap longer than a nutation
             period when it can, instead of restarting the fit (see Gaps below).
 
-    Gaps (the issue's rule by default): once the filter runs, a gap between samples
-    longer than one nutation period restarts the fit from the next sample, flagged:
-    counted in ``gap_restarts``, and the status is RESET until it has initialised
-    again. ``bridge_gaps=True`` instead propagates the filter exactly across such a gap
-    when it can (counted in ``gaps_bridged``): when the phase and log-amplitude it
-    predicts across the gap are uncertain by less than LOCK_RADIANS (sigma_Omega gap,
+    Gaps (by default): once the filter runs, a gap between samples longer than one
+    nutation period restarts the fit from the next sample, flagged: counted in
+    ``gap_restarts``, and the status is RESET until it has initialised again.
+    ``bridge_gaps=True`` instead propagates the filter exactly across such a gap when
+    it can (counted in ``gaps_bridged``): when the phase and log-amplitude it predicts
+    across the gap are uncertain by less than LOCK_RADIANS (sigma_Omega gap,
     sigma_alpha gap), so that the sample after it is within the linear range; a gap it
     cannot bridge restarts the fit as above. Bridging keeps the data before the gap,
-    which restarting throws away: on the held-out-style case (alpha -0.23 1/s, 80 Hz,
-    1.5 mrad/s, offsets up to A/4) over 16 s with no samples from 6 to 9 s, 100 runs,
-    the alpha error was 0.0012 1/s rms bridged and 0.011 1/s restarted (the restarted
-    fit has only the weak signal after the gap; efficient against its bound, 95 %
-    coverage 0.94 over 100 runs: ``bench_estimation.py --gyro-only``).
+    which restarting throws away: a restarted fit has only the (weaker, decayed)
+    signal after the gap, so its alpha is much less precise, though still efficient
+    against its own bound (``bench_estimation.py --gyro-only`` compares the two).
     """
 
     def __init__(
@@ -369,8 +265,10 @@ class OnlineDecayEstimator:
         self._t_used: float | None = None  # first sample used (after the transient)
         self._buffer: list[tuple[float, float, float]] = []
         m = self._states
-        self._main = _Filter(np.zeros(m), np.zeros((m, m)), 0.0, self._elliptic, self._drift_z())
-        self._check: _Filter | None = None
+        self._main = PhasorFilter(
+            np.zeros(m), np.zeros((m, m)), 0.0, self._elliptic, self._drift_z()
+        )
+        self._check: PhasorFilter | None = None
         self._check_start = 0.0  # when the check filter started [s]
         self._R = np.eye(2)
         self._noise_var0 = 1.0
@@ -512,7 +410,7 @@ class OnlineDecayEstimator:
         drift = self._drift_z()
         if drift is not None:
             P[mf:, mf:] = np.diag(drift[0])  # the drift starts in its stationary spread
-        self._main = _Filter(x, P, t0, self._elliptic, drift)
+        self._main = PhasorFilter(x, P, t0, self._elliptic, drift)
         self._main.predict(t0 + float(sol.tau[-1]))
         self._check = None
         self._n = len(self._buffer)
@@ -703,14 +601,14 @@ class OnlineDecayEstimator:
         excess = max(c_check * float(check.P[i, i]) - c * float(self._main.P[i, i]), 0.0)
         return d * d - excess if d * d > CONSISTENCY_CHI2 * excess else 0.0
 
-    def _check_linear(self, check: _Filter, c_check: float) -> bool:
+    def _check_linear(self, check: PhasorFilter, c_check: float) -> bool:
         """Whether the check filter is in its linear range: sigma_alpha T and
         sigma_Omega T over the data it has read below LOCK_RADIANS (the main filter's
         own lock rule). Short of it the check, which started from a weak prior, is a
-        nonlinear estimate with a bias of its own and no test of the main one:
-        restarted after a gap on the weak signal left (held-out case, 16 s, no
-        samples from 6 to 9 s), it read -0.35 to -0.74 1/s against the main filter's
-        -0.22 +- 0.011 and inflated the interval 10 to 40 times in 7 of 16 runs.
+        nonlinear estimate with a bias of its own and no test of the main one: on the
+        weak signal left after a gap it can stray far from the main filter, and
+        counting that disagreement as model error would inflate the reported interval
+        many times over.
         """
         return check.linear_over(check.t - self._check_start, c_check)
 
@@ -743,8 +641,8 @@ class OnlineDecayEstimator:
                 # The buffer has grown since the last start-up fit: refit it for the
                 # report (the filter starts on its own schedule). Only after growth by
                 # REPORT_GROWTH: a refit at every call (e.g. a node's 20 Hz publish
-                # timer) costs more than the samples themselves and starved a node's
-                # subscription; this way the refits' total cost is a fixed multiple of
+                # timer) would cost more than the samples themselves and starve a
+                # node's subscription; this way the refits' total cost is a fixed multiple of
                 # the last one, whatever the caller's rate.
                 self._fit_buffer()
             if self._buffer_fit is not None:

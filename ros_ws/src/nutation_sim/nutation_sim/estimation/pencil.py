@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 from nutation_sim.errors import EstimationError
 
@@ -25,6 +24,8 @@ def matrix_pencil(
 
     ``x`` is uniformly sampled ``dt`` [s] apart. Returns arrays of length ``order``.
     """
+    import scipy.linalg  # on first use: its import takes longer than a node start
+
     n = int(x.size)
     if order < 1:
         raise EstimationError(f"model order must be >= 1, got {order}")

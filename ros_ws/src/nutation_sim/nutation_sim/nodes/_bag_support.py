@@ -1,5 +1,5 @@
-"""What the recorder and the player share: message types, QoS between rclpy and the
-bag layer, and the run info a DecayPrediction carries.
+"""What the recorder and the player share: message types, raw subscriptions, QoS
+between rclpy and the bag layer, and the run info a DecayPrediction carries.
 
 Policy names are rclpy's own short keys (``QoSPolicyEnum.short_key`` /
 ``get_from_short_key``: ``keep_last``, ``best_effort``, ``transient_local``...),
@@ -10,7 +10,8 @@ which are also the names rosbag2 writes in metadata version 9 and the bag layer'
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Mapping, Sequence
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -66,6 +67,24 @@ def get_message(type_name: str) -> Any:
             type_name=type_name,
         )
     return cls
+
+
+def take_queued(
+    subscription: Any, limit: int, deadline: float | None = None
+) -> Iterator[tuple[bytes, Any]]:
+    """The (data, info) of messages still queued in a raw subscription, taken one at a
+    time: at most ``limit``, and none once ``deadline`` (time.monotonic() [s]) is past.
+
+    Raises AttributeError for an rclpy without ``Subscription.handle.take_message``.
+    """
+    for _ in range(limit):
+        if deadline is not None and time.monotonic() >= deadline:
+            return
+        with subscription.handle:
+            taken = subscription.handle.take_message(subscription.msg_type, True)
+        if taken is None:
+            return
+        yield taken
 
 
 # --- QoS conversions ------------------------------------------------------------
@@ -151,6 +170,27 @@ def qos_from_bag(qos: Qos, *, depth: int | None = None) -> QoSProfile:
     return profile
 
 
+#: Publisher depth of replayed volatile topics (a burst in the bag is not dropped on our side).
+VOLATILE_DEPTH = 1000
+
+
+def replay_qos(profiles: Sequence[Qos]) -> QoSProfile:
+    """The publisher profile that reproduces what the recorded publishers offered:
+    best-effort if any was, transient-local (with their depth) if all were."""
+    if not profiles:
+        return QoSProfile(depth=VOLATILE_DEPTH)
+    best_effort = any(p.reliability == "best_effort" for p in profiles)
+    latched = all(p.durability == "transient_local" for p in profiles)
+    depth = max(1, max(p.depth for p in profiles)) if latched else VOLATILE_DEPTH
+    profile = qos_from_bag(profiles[0], depth=depth)
+    profile.history = HistoryPolicy.KEEP_LAST
+    profile.reliability = (
+        ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE
+    )
+    profile.durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+    return profile
+
+
 def adapt_to_offers(offers: Sequence[QoSProfile], depth: int) -> QoSProfile:
     """The subscription profile that matches every offered one and loses nothing it
     can keep: reliable if all publishers are, transient-local if all are (rosbag2's rule)."""
@@ -202,7 +242,10 @@ def _override_profile(topic: str, item: Mapping[str, Any]) -> QoSProfile:
 
 
 def load_qos_overrides(path: str, resolve: Callable[[str], str]) -> dict[str, QoSProfile]:
-    """``{topic: profile}`` from a rosbag2-style YAML file; ParameterError if malformed."""
+    """``{topic: profile}`` from a rosbag2-style YAML file (none for an empty path);
+    ParameterError if malformed."""
+    if not path:
+        return {}
     try:
         text = Path(path).read_text(encoding="utf-8")
         data = yaml.safe_load(text)
@@ -281,5 +324,7 @@ __all__ = [
     "policy_name",
     "qos_from_bag",
     "qos_to_bag",
+    "replay_qos",
     "run_info_from_prediction",
+    "take_queued",
 ]

@@ -58,6 +58,33 @@ def all_finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+class TolerantPublish:
+    """``publish(publisher, msg)`` that survives a reliable subscriber falling behind.
+
+    Such a subscriber fills the writer's history; the middleware then gives up on
+    the sample after its blocking time. That costs that subscriber a message; it
+    must not stop the node. Failures are counted and logged (throttled); while the
+    context is shutting down they are raised.
+    """
+
+    def __init__(self, node: Node) -> None:
+        self._node = node
+        self.failures = 0
+
+    def __call__(self, publisher: Any, msg: Any) -> None:
+        try:
+            publisher.publish(msg)
+        except RCLError as exc:
+            if not self._node.context.ok():
+                raise
+            self.failures += 1
+            self._node.get_logger().warning(
+                f"{publisher.topic_name}: publish failed ({self.failures} so far; "
+                f"a reliable subscriber is not keeping up?): {exc}",
+                throttle_duration_sec=5.0,
+            )
+
+
 _STOP_SIGNALS = _entry.STOP_SIGNALS
 
 
@@ -213,6 +240,67 @@ def parameters_from_msg(msg: Any) -> Any:
 
     fields = {name: getattr(msg, name) for name in msg.get_fields_and_field_types()}
     return DamperParameters.from_message_fields(fields)
+
+
+def answer_predict_decay(request: Any, response: Any, stamp: TimeMsg, frame_id: str) -> Any:
+    """Fill a nutation_msgs/PredictDecay ``response``: the analytic prediction for
+    the request's parameters, model and initial lateral rate (0: the default), or
+    ``success`` false with the reason. Returns ``response``."""
+    from nutation_sim.core import predict
+
+    model = MODEL_NAMES.get(request.model)
+    r0 = float(request.initial_r)
+    try:
+        if model is None:
+            raise NutationSimError(f"model must be 0 (paper) or 1 (coupled), got {request.model}")
+        if not math.isfinite(r0):
+            raise NutationSimError(f"initial_r must be finite, got {r0}")
+        params = parameters_from_msg(request.parameters)
+        pred = predict(params, model=model, initial_r=r0 if r0 != 0.0 else None)
+    except NutationSimError as exc:
+        response.success, response.message = False, str(exc)
+        return response
+    response.success, response.message = True, ""
+    response.prediction = prediction_to_msg(pred, stamp, frame_id)
+    return response
+
+
+def state_to_msg(
+    msg: Any,
+    stamp: TimeMsg,
+    state: Any,
+    derived: Any,
+    *,
+    external_torque: Sequence[float],
+    contact_count: int,
+    status: int,
+) -> Any:
+    """core SimState and its derived quantities -> nutation_msgs/DamperState, filled
+    in place (:func:`nutation_sim.suite.msgfill.fill_damper_state`); returns ``msg``.
+
+    ``external_torque`` [N m], ``contact_count`` [1] and ``status`` are the node's
+    (the torque applied now, contacts over restarts, the node's status bits added).
+    """
+    from nutation_sim.suite.msgfill import fill_damper_state
+
+    return fill_damper_state(
+        msg,
+        stamp,
+        rates=state.rates,
+        y=state.y,
+        y_dot=state.y_dot,
+        quaternion=state.quaternion,
+        spin_axis=derived.spin_axis,
+        nutation_angle=derived.nutation_angle,
+        spin_axis_offset=derived.spin_axis_offset,
+        energy=derived.energy,
+        angular_momentum=derived.angular_momentum,
+        angular_momentum_body=derived.angular_momentum_body,
+        external_torque=external_torque,
+        contact=state.contact,
+        contact_count=contact_count,
+        status=status,
+    )
 
 
 def prediction_to_msg(prediction: Any, stamp: TimeMsg, frame_id: str = "") -> Any:

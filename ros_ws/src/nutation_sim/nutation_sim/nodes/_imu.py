@@ -1,24 +1,39 @@
-"""The dynamics node's ``imu.*`` parameters and the flight-like gyro they configure.
+"""The dynamics node's ``imu`` output: the ``imu.*`` parameters and the gyro they configure.
 
 The gyro model itself is :mod:`nutation_sim.core.gyro` (every term off by default);
 ``imu.gyro_noise_density`` is its angle random walk and ``imu.gyro_bias.{x,y,z}`` its
-turn-on bias (those two names predate the model and are declared in dynamics.py).
-A change of any ``imu.*`` parameter takes effect at once: the gyro restarts from the
-current simulation time with a seed derived from ``seed`` and the number of restarts
-(deterministic for a given sequence of changes).
+turn-on bias. A change of any ``imu.*`` parameter takes effect at once: the gyro
+restarts from the current simulation time with a seed derived from ``seed`` and the
+number of restarts (deterministic for a given sequence of changes).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Callable, Mapping
 from typing import Any
 
+from builtin_interfaces.msg import Time as TimeMsg
+from rclpy.node import Node
+from rclpy.qos import QoSPresetProfiles
+from sensor_msgs.msg import Imu
+
 from nutation_sim.core.gyro import GyroSpec, ImuStream
-from nutation_sim.errors import ParameterError
+from nutation_sim.errors import NutationSimError, ParameterError
 from nutation_sim.nodes._parameters import Param
+from nutation_sim.suite.msgfill import fill_imu, init_imu
 
 #: imu.* parameters of the flight-like gyro and the accelerometer (units in brackets).
 IMU_PARAMETERS = (
+    Param(
+        "imu.gyro_noise_density",
+        0.0,
+        "Gyro white-noise density [rad/s/sqrt(Hz)]",
+        range=(0.0, 10.0),
+    ),
+    Param("imu.gyro_bias.x", 0.0, "Gyro bias about x [rad/s]", range=(-10.0, 10.0)),
+    Param("imu.gyro_bias.y", 0.0, "Gyro bias about y [rad/s]", range=(-10.0, 10.0)),
+    Param("imu.gyro_bias.z", 0.0, "Gyro bias about z [rad/s]", range=(-10.0, 10.0)),
     Param(
         "imu.bias_instability",
         0.0,
@@ -83,12 +98,7 @@ IMU_PARAMETERS = (
     Param("imu.position.y", 0.0, "IMU mounting point, body y [m]", range=(-1e3, 1e3)),
     Param("imu.position.z", 0.0, "IMU mounting point, body z [m]", range=(-1e3, 1e3)),
 )
-IMU_NAMES = frozenset(p.name for p in IMU_PARAMETERS) | {
-    "imu.gyro_noise_density",
-    "imu.gyro_bias.x",
-    "imu.gyro_bias.y",
-    "imu.gyro_bias.z",
-}
+IMU_NAMES = frozenset(p.name for p in IMU_PARAMETERS)
 _RESTART_SEED_STRIDE = 1_000_003  # a gyro restart's seed: seed + k * stride
 
 
@@ -122,3 +132,87 @@ def imu_stream(
         )
     position = tuple(float(values[f"imu.position.{a}"]) for a in "xyz")
     return ImuStream(spec, host_rate, t0=t0, position=position)
+
+
+class ImuOutput:
+    """The ``imu`` topic of a node integrating the body: the gyro stream of the
+    node's ``imu.*`` parameters, its restarts, and one reused sensor_msgs/Imu.
+
+    Args:
+        node: the node (publisher and logger).
+        values: the node's live parameter values.
+        rate: the node's output rate [Hz], the gyro's host rate.
+        frame_id: frame of the messages.
+        publish: ``publish(publisher, msg)``, the node's way of publishing.
+    Raises:
+        ParameterError: the ``imu.*`` values make no gyro.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        values: Mapping[str, Any],
+        rate: float,
+        frame_id: str,
+        publish: Callable[[Any, Any], None],
+    ) -> None:
+        self._node = node
+        self._values = values
+        self._rate = rate
+        self._publish = publish
+        self.restarts = 0  # gyro restarts after imu.* changes (seeds the next one)
+        self.saturated = 0  # gyro samples clipped at imu.saturation
+        self.stream = imu_stream(values, rate, 0.0)
+        self._msg = init_imu(Imu(), frame_id=frame_id)
+        self.publisher = node.create_publisher(Imu, "imu", QoSPresetProfiles.SENSOR_DATA.value)
+
+    def check(self, candidate: Mapping[str, Any]) -> str | None:
+        """Why ``candidate`` values make no gyro, or None."""
+        try:
+            imu_stream(candidate, self._rate, 0.0)
+        except NutationSimError as exc:
+            return str(exc)
+        return None
+
+    def restart(self, t_now: float) -> None:
+        """A new gyro from the current ``imu.*`` values, starting at ``t_now`` [s]."""
+        self.restarts += 1
+        self.stream = imu_stream(self._values, self._rate, t_now, self.restarts)
+
+    def reset(self) -> None:
+        """The gyro starts over at time 0 (same seed sequence)."""
+        self.stream = imu_stream(self._values, self._rate, 0.0, self.restarts)
+
+    def publish(
+        self,
+        sim_time: float,
+        state: Any,
+        sim: Any,
+        stamp: Callable[[float], TimeMsg],
+    ) -> None:
+        """Publish the gyro samples due by ``sim_time`` [s] (every step unless
+        ``imu.rate`` is lower or samples are dropped), with the specific force at
+        ``imu.position`` when ``imu.accelerometer`` is on (the body origin's
+        acceleration included: 0 on a pivot, the slider's reaction when free) and
+        REP 145 covariances; ``sim`` is the core Simulator, ``state`` its state."""
+        stream = self.stream
+        accelerometer = bool(self._values["imu.accelerometer"])
+        origin = sim.origin_acceleration() if accelerometer else (0.0, 0.0, 0.0)
+        samples = stream.step(sim_time, state.rates, sim.rate_derivative(), origin)
+        sigma = math.sqrt(stream.gyro.spec.rate_variance(stream.gyro.rate))
+        for sample in samples:
+            if sample.saturated:
+                self.saturated += 1
+                self._node.get_logger().warning(
+                    f"gyro saturated at imu.saturation ({self.saturated} samples so far)",
+                    throttle_duration_sec=5.0,
+                )
+            msg = fill_imu(
+                self._msg,
+                stamp(sample.t),
+                quaternion=state.quaternion,
+                angular_velocity=sample.gyro,
+                sigma=sigma,
+                linear_acceleration=sample.specific_force if accelerometer else None,
+            )
+            self._publish(self.publisher, msg)

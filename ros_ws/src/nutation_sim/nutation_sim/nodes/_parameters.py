@@ -40,6 +40,7 @@ turns them into a one-line error and exit code 2.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -200,4 +201,20 @@ class NodeParameters:
             self._apply(frozenset(changes))
 
 
-__all__ = ["HUGE", "Applier", "NodeParameters", "Param", "Validator"]
+@functools.cache
+def shipped_defaults(name: str = "spin_table.yaml") -> Mapping[str, Any]:
+    """The parameters of the shipped ``config/<name>`` as one flat mapping of dotted
+    names (``slider.stiffness``), read once: the defaults of the nodes' physical
+    parameters, so that their values live in the YAML file only.
+
+    Raises:
+        ParameterError: the file is neither installed nor in the source tree.
+        InputFileError: the file is unreadable or not a parameter file.
+    """
+    from nutation_sim.config.paramfile import load_parameter_file
+    from nutation_sim.config.shipped import shipped_config
+
+    return dict(load_parameter_file(shipped_config(name)))
+
+
+__all__ = ["HUGE", "Applier", "NodeParameters", "Param", "Validator", "shipped_defaults"]

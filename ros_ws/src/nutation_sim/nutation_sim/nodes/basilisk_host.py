@@ -26,6 +26,7 @@ from typing import Any
 
 from rclpy.node import Node
 
+from nutation_sim.config.paramfile import hub_inertia
 from nutation_sim.hosts.basilisk import ACCELERATIONS, BasiliskPlant, HubSpec, basilisk_version
 from nutation_sim.nodes._common import run_node
 from nutation_sim.nodes._parameters import Param
@@ -50,10 +51,9 @@ class BasiliskHostNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("basilisk_host", **kwargs)
         values = declare_host_parameters(self, BASILISK_PARAMETERS)
-        iz = values["inertia.transverse_z"] or values["inertia.transverse"]
         spec = HubSpec(
             mass=values["body.mass"],
-            inertia=(values["inertia.spin"], values["inertia.transverse"], iz),
+            inertia=hub_inertia(values),
             omega=(values["spin_rate"], values["initial.q"], values["initial.r"]),
         )
         plant = BasiliskPlant(spec, values["step"], values["acceleration"])

@@ -48,8 +48,6 @@ Parameters (read-only, ranges enforced; NaN and inf rejected): ``slider.mass``
 
 from __future__ import annotations
 
-import heapq
-import itertools
 import math
 import sys
 from collections.abc import Sequence
@@ -61,98 +59,17 @@ from nutation_msgs.srv import ApplySliderImpulse
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from nutation_sim.core.effector import (
-    COUPLINGS,
-    BodyMotionSample,
-    RailEffector,
-    SliderConfig,
-    Wrench,
-)
+from nutation_sim.core.effector import BodyMotionSample, RailEffector, SliderConfig, Wrench
+from nutation_sim.core.schedule import ImpulseQueue, classify_stamp, stamp_tolerance
 from nutation_sim.errors import ParameterError
 from nutation_sim.nodes._common import STATE_QOS, run_node, time_msg, time_seconds
 from nutation_sim.nodes._parameters import NodeParameters, Param
+from nutation_sim.nodes._tables import DAMPER_PARAMETERS
 
 __all__ = ["DamperNode", "main"]
 
-PARAMETERS: tuple[Param, ...] = (
-    Param("slider.mass", 0.24, "m, slider mass [kg]", range=(1e-12, 1e6), read_only=True),
-    Param(
-        "slider.offset",
-        0.15,
-        "a, default rail position along body x [m]",
-        range=(-1e3, 1e3),
-        read_only=True,
-    ),
-    Param(
-        "slider.stiffness",
-        103.1807922507486,
-        "K, spring constant [N/m]",
-        range=(1e-12, 1e12),
-        read_only=True,
-    ),
-    Param(
-        "slider.damping",
-        4.976282763286233,
-        "c, viscous damping [N s/m]",
-        range=(0.0, 1e12),
-        read_only=True,
-    ),
-    Param(
-        "slider.travel",
-        0.025,
-        "L, end stops at +-L along the rail [m]",
-        range=(1e-9, 1e3),
-        read_only=True,
-    ),
-    Param(
-        "slider.restitution",
-        0.5,
-        "coefficient of restitution of the end stops [1]",
-        range=(0.0, 1.0),
-        read_only=True,
-    ),
-    Param(
-        "rail.position",
-        Parameter.Type.DOUBLE_ARRAY,
-        "rail neutral point, body axes, 3 floats [m]; unset = (slider.offset, 0, 0)",
-        read_only=True,
-    ),
-    Param(
-        "rail.direction",
-        [0.0, 1.0, 0.0],
-        "rail direction, body axes, 3 floats, normalised [1]",
-        read_only=True,
-    ),
-    Param("coupling", "predictor", "Coupling scheme.", choices=COUPLINGS, read_only=True),
-    Param(
-        "initial.y",
-        0.0,
-        "slider position at start and after a reset [m]",
-        range=(-1e3, 1e3),
-        read_only=True,
-    ),
-    Param(
-        "initial.y_dot",
-        0.0,
-        "slider velocity at start and after a reset [m/s]",
-        range=(-1e6, 1e6),
-        read_only=True,
-    ),
-    Param(
-        "step",
-        1e-3,
-        "interval used when body_motion says step 0 [s]",
-        range=(1e-9, 1e3),
-        read_only=True,
-    ),
-    Param(
-        "max_impulse",
-        10.0,
-        "largest accepted slider impulse magnitude [N s]",
-        range=(0.0, 1e9),
-        read_only=True,
-    ),
-)
+#: The node's parameters (physical defaults: the shipped config/spin_table.yaml's).
+PARAMETERS: tuple[Param, ...] = DAMPER_PARAMETERS
 
 _STATUS_INPUT_REJECTED = SliderState.STATUS_INPUT_REJECTED
 _STATUS_HOST_HELD = SliderState.STATUS_HOST_HELD
@@ -190,8 +107,7 @@ class DamperNode(Node):
         )
         self._default_step = values["step"]
         self._max_impulse = float(values["max_impulse"])
-        self._impulses: list[tuple[float, int, float]] = []  # (due [s], order, [N s])
-        self._order = itertools.count()
+        self._impulses: ImpulseQueue[float] = ImpulseQueue()  # slider impulses [N s]
         self.rejected = 0
         self.held = 0
         self.resets = 0
@@ -248,17 +164,20 @@ class DamperNode(Node):
             self._publish(msg, t_k, held, t_k)
             return
         eff = self.effector
-        tol = 1e-9 * max(1.0, abs(t_k))
-        if self._last is not None and abs(t_k - self._last[0]) <= tol:
+        kind = classify_stamp(t_k, self._last[0] if self._last is not None else None, eff.t)
+        if kind == "repeat" and self._last is not None:
             self._publish(msg, t_k, self._last[1], eff.t if eff.t is not None else t_k)
-            return  # a repeated stamp
-        if self._last is not None and t_k < self._last[0]:
+            return
+        if kind in ("back", "inside"):
+            # Back: the host was reset, a bag looped. Inside the last interval: the
+            # host shortened its step. Either way the slider starts over there.
             eff.reset()
             self._impulses.clear()
             self.resets += 1
             self._flags |= _STATUS_RESET
-            self.get_logger().info(f"time jumped back to {t_k:.6f} s: slider reset")
-        elif eff.t is not None and t_k > eff.t + tol:
+            if kind == "back":
+                self.get_logger().info(f"time jumped back to {t_k:.6f} s: slider reset")
+        elif kind == "gap" and eff.t is not None:
             eff.bridge(t_k)
             self.held += 1
             self._flags |= _STATUS_HOST_HELD
@@ -266,15 +185,9 @@ class DamperNode(Node):
                 f"host messages missed before t = {t_k:.6f} s: gap bridged ({self.held} so far)",
                 throttle_duration_sec=2.0,
             )
-        elif eff.t is not None and t_k < eff.t - tol:
-            # Inside the last interval (the host shortened its step): start over there.
-            eff.reset()
-            self._impulses.clear()
-            self.resets += 1
-            self._flags |= _STATUS_RESET
         if eff.t is None:
             eff.t = t_k
-        reaction = self._due_impulses(t_k, tol)
+        reaction = self._due_impulses(t_k, stamp_tolerance(t_k))
         wrench = eff.answer(sample)
         if reaction is not None:  # the impulse's reaction, spread over the step
             wrench = wrench.plus(reaction, 1.0 / sample.step)
@@ -284,8 +197,7 @@ class DamperNode(Node):
     def _due_impulses(self, t_k: float, tol: float) -> Wrench | None:
         """Apply the impulses due at t_k; their total reaction on the body [N s, N m s]."""
         total: Wrench | None = None
-        while self._impulses and self._impulses[0][0] <= t_k + tol:
-            _, _, impulse = heapq.heappop(self._impulses)
+        for impulse in self._impulses.pop_due(t_k + tol):
             reaction = self.effector.apply_impulse(impulse)
             total = reaction if total is None else total.plus(reaction)
             self.get_logger().info(f"slider impulse {impulse:g} N s applied at t = {t_k:.6f} s")
@@ -305,7 +217,7 @@ class DamperNode(Node):
         else:
             now = self.effector.t
             due = max(when, now) if now is not None else when
-            heapq.heappush(self._impulses, (due, next(self._order), impulse))
+            self._impulses.push(due, impulse)
             response.success = True
             response.message = (
                 f"slider impulse {impulse:g} N s at the first step boundary at or after "

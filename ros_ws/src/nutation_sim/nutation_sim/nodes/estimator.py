@@ -4,10 +4,9 @@ A thin shell around :class:`nutation_sim.estimation.OnlineDecayEstimator` (an EK
 the elliptic nutation, alpha and Omega; on ``imu`` input also a constant gyro bias per
 lateral axis, estimated and published with its standard deviation, has_bias true;
 DamperState rates are the truth and get no bias states): it feeds the body rates of
-one input topic to the core,
-stamped with the messages' header stamps, and publishes the core's estimate at a
-fixed rate of the node clock (so it follows /clock with use_sim_time). All names are
-relative, so namespaces and remaps work.
+one input topic to the core, stamped with the messages' header stamps, and publishes
+the core's estimate at a fixed rate of the node clock (so it follows /clock with
+use_sim_time). All names are relative, so namespaces and remaps work.
 
 Subscribes
   damper_state      nutation_msgs/DamperState    when ``input`` is "damper_state"
@@ -27,13 +26,13 @@ was reset, a bag replay looped), a DecayPrediction with different parameters, or
 change of an estimator parameter (they configure the filter from its first sample).
 A gap in the samples longer than a nutation period restarts the online fit too
 (flagged: a RESET, a warning, counted in the closing line), unless ``bridge_gaps``.
+Samples with a NaN or infinite rate, and samples at or before the latest stamp
+(within the tolerance), are dropped and counted. These rules are
+:class:`nutation_sim.estimation.session.EstimationSession`'s.
 
 has_prediction is true once a DecayPrediction with a damping time (has_t_hat) has
 arrived; relative_error = (t_hat - t_hat_predicted) / t_hat_predicted when both exist.
-
-Robustness: samples with a NaN or infinite rate are dropped and counted, never fed to
-the filter; samples at or before the latest stamp (within the tolerance) are dropped
-and counted as out of order. Nothing published is ever NaN.
+Nothing published is ever NaN.
 
 The physical parameters of a case file (``/**:`` section of config/*.yaml) are not
 declared here and so are ignored: the inertia and prior come from DecayPrediction.
@@ -41,40 +40,29 @@ declared here and so are ignored: the inertia and prior come from DecayPredictio
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
 from nutation_msgs.msg import DamperState, DecayEstimate, DecayPrediction
 from rclpy.node import Node
-from rclpy.qos import (
-    HistoryPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
-)
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.timer import Timer
 from sensor_msgs.msg import Imu
 
 from nutation_sim.errors import NutationSimError
-from nutation_sim.estimation import (
-    DecayFit,
-    FitStatus,
-    OnlineDecayEstimator,
-    axis_ratio,
-    damping_time_std,
-    fit_decay,
+from nutation_sim.estimation import DecayFit, FitStatus
+from nutation_sim.estimation.batch import load_solvers
+from nutation_sim.estimation.session import (
+    FILTER_KEYS,
+    Drop,
+    EstimationSession,
+    PredictionPrior,
+    batch_text,
+    prediction_inertia,
 )
-from nutation_sim.nodes._common import (
-    LATCHED,
-    STATE_QOS,
-    all_finite,
-    run_node,
-    time_msg,
-    time_seconds,
-)
+from nutation_sim.nodes._common import LATCHED, STATE_QOS, run_node, time_msg, time_seconds
 from nutation_sim.nodes._parameters import NodeParameters, Param
 from nutation_sim.suite.msgfill import fill_prediction_check
 
@@ -83,20 +71,6 @@ INPUTS = ("damper_state", "imu")
 # qos_profile_sensor_data's 5 rides out a busy executor (e.g. a batch fit).
 IMU_QOS = QoSProfile(
     depth=200, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT
-)
-BATCH_MAX_SAMPLES = 4096  # the batch buffer is thinned by 2 when it reaches this
-STARTUP_MAX_SAMPLES = 4096  # samples kept for a replay until the filter has started
-# Changing one of these rebuilds the filter: the estimate starts over.
-_ESTIMATOR_KEYS = frozenset(
-    {
-        "converge_rel_std",
-        "skip_transient",
-        "noise_std",
-        "nutation_frequency",
-        "bridge_gaps",
-        "bias_drift_std",
-        "bias_correlation_time",
-    }
 )
 
 
@@ -164,7 +138,7 @@ PARAMETERS = (
         "bridge_gaps",
         False,
         "Carry the online filter across a gap longer than a nutation period when it "
-        "can; false (the issue's rule) restarts the fit after such a gap, flagged",
+        "can; false restarts the fit after such a gap (a RESET and a warning)",
     ),
     Param(
         "time_jump_tolerance",
@@ -175,17 +149,17 @@ PARAMETERS = (
 )
 
 
-def _inertia_from(prediction: DecayPrediction) -> tuple[float, float, float] | None:
-    """(Ix, Iy, Iz) [kg m^2] of the prediction's parameters; None if unusable."""
-    par = prediction.parameters
-    iy = float(par.inertia_transverse)
-    iz = float(par.inertia_transverse_z) or iy
-    inertia = (float(par.inertia_spin), iy, iz)
-    try:
-        axis_ratio(inertia)
-    except NutationSimError:
-        return None
-    return inertia
+def _prior_of(msg: DecayPrediction) -> PredictionPrior:
+    """What the estimate takes from a DecayPrediction message."""
+    par = msg.parameters
+    return PredictionPrior(
+        system=(msg.model, par),
+        nutation_frequency=float(msg.nutation_frequency),
+        t_hat=float(msg.t_hat) if msg.has_t_hat else None,
+        inertia=prediction_inertia(
+            par.inertia_spin, par.inertia_transverse, par.inertia_transverse_z
+        ),
+    )
 
 
 class EstimatorNode(Node):
@@ -198,24 +172,14 @@ class EstimatorNode(Node):
         )
         self._values = self._config.values  # a live view: current values
         self._input: str = self._values["input"]
-
-        self._prediction: DecayPrediction | None = None
-        self._inertia: tuple[float, float, float] | None = None
-        # Raises a ParameterError (exit code 2) for an inconsistent configuration.
-        self._estimator = self._new_estimator(self._values)
-        self._startup: list[tuple[float, float, float]] | None = []
-        self._batch: list[tuple[float, float, float]] = []
-        self._batch_stride = 1
-        self._batch_skip = 0
-        self._t_last: float | None = None
         self._frame_id = ""
-        self._announced_convergence = False
-        self._received = 0  # samples received since start
-        self._rejected = 0  # non-finite samples dropped since start
-        self._out_of_order = 0  # samples at or before the latest stamp
-        self._resets = 0
-        self._gap_restarts = 0  # online fits restarted after a gap
-
+        # Raises a ParameterError (exit code 2) for an inconsistent configuration.
+        self._session = EstimationSession(
+            self._values,
+            gyro=self._input == "imu",
+            publish_reset=self._publish_reset,
+            log=self.get_logger(),
+        )
         self._pub = self.create_publisher(DecayEstimate, "decay_estimate", 10)
         self._batch_pub = self.create_publisher(DecayEstimate, "decay_estimate_batch", 10)
         if self._input == "imu":
@@ -236,55 +200,31 @@ class EstimatorNode(Node):
     @property
     def received(self) -> int:
         """Samples received since start, dropped ones included."""
-        return self._received
+        return self._session.received
 
     @property
     def rejected(self) -> int:
         """Samples dropped for a NaN or infinite rate since start."""
-        return self._rejected
+        return self._session.rejected
 
     @property
     def out_of_order(self) -> int:
         """Samples dropped for a stamp at or before the latest one since start."""
-        return self._out_of_order
+        return self._session.out_of_order
 
     @property
     def gap_restarts(self) -> int:
         """Times the online fit restarted after a gap longer than a nutation period."""
-        return self._gap_restarts
+        return self._session.gap_restarts
 
     @property
     def restarts(self) -> int:
         """Times the estimate started over (status RESET) since start."""
-        return self._resets
+        return self._session.restarts
 
     # --- configuration ----------------------------------------------------
     def _sim_time(self) -> bool:
         return bool(self.get_parameter("use_sim_time").value)
-
-    def _prior(self, values: Mapping[str, Any]) -> float | None:
-        omega = float(values["nutation_frequency"])
-        if omega != 0.0:
-            return omega
-        if self._prediction is not None and self._prediction.nutation_frequency != 0.0:
-            return float(self._prediction.nutation_frequency)
-        return None
-
-    def _new_estimator(self, values: Mapping[str, Any]) -> OnlineDecayEstimator:
-        noise = float(values["noise_std"])
-        gyro = self._input == "imu"
-        return OnlineDecayEstimator(
-            nutation_frequency=self._prior(values),
-            inertia=self._inertia,
-            noise_std=noise if noise > 0.0 else None,
-            converge_rel_std=float(values["converge_rel_std"]),
-            skip_transient=float(values["skip_transient"]),
-            bridge_gaps=bool(values["bridge_gaps"]),
-            # A gyro (imu input) has a bias per lateral axis; DamperState rates are the truth.
-            bias=gyro,
-            bias_drift_std=float(values["bias_drift_std"]) if gyro else 0.0,
-            bias_correlation_time=float(values["bias_correlation_time"]),
-        )
 
     def _make_timers(self, *, publish: bool, batch: bool) -> None:
         if publish:
@@ -297,24 +237,21 @@ class EstimatorNode(Node):
                 self._batch_timer = None
             period = float(self._values["batch_check_period"])
             if period > 0.0:
+                load_solvers()  # now, not in the executor at the first cross-check
                 self._batch_timer = self.create_timer(period, self._on_batch_timer)
+            self._session.collect_batch = self._batch_timer is not None
 
     def _check_parameters(
         self, candidate: Mapping[str, Any], changed: frozenset[str]
     ) -> str | None:
         """On-set validation: a new filter configuration must build."""
-        if changed & _ESTIMATOR_KEYS:
-            try:
-                self._new_estimator(candidate)
-            except NutationSimError as exc:
-                return str(exc)
-        return None
+        return self._session.check(candidate, changed)
 
     def _apply_parameters(self, changed: frozenset[str]) -> None:
         """Post-set: a new filter configuration starts the estimate over; new periods
         restart their timers."""
-        if changed & _ESTIMATOR_KEYS:
-            self._start_over("estimator parameters changed")
+        if changed & FILTER_KEYS:
+            self._session.start_over("estimator parameters changed")
         self._make_timers(publish="publish_rate" in changed, batch="batch_check_period" in changed)
 
     # --- inputs -----------------------------------------------------------
@@ -326,200 +263,79 @@ class EstimatorNode(Node):
         self._on_sample(msg.header, w.x, w.y, w.z)
 
     def _on_sample(self, header: Any, p: float, q: float, r: float) -> None:
-        self._received += 1
-        if not all_finite(p, q, r):
-            self._rejected += 1
+        session = self._session
+        if all(math.isfinite(v) for v in (p, q, r)):
+            self._frame_id = header.frame_id  # first: a RESET this sample causes has it
+        t = time_seconds(header.stamp)
+        t_last = session.t_last
+        drop = session.offer(t, p, q, r)
+        # Two call sites on purpose: rclpy throttles each log call on its own.
+        if drop is Drop.NON_FINITE:
             self.get_logger().warning(
                 f"rejected a non-finite sample (p, q, r) = ({p}, {q}, {r}) "
-                f"({self._rejected} so far)",
+                f"({session.rejected} so far)",
                 throttle_duration_sec=2.0,
             )
-            return
-        t = time_seconds(header.stamp)
-        self._frame_id = header.frame_id
-        if self._t_last is not None and t <= self._t_last:
-            if self._t_last - t > self._values["time_jump_tolerance"]:
-                self._start_over(
-                    f"time jumped back from {self._t_last:.6g} s to {t:.6g} s", stamp=t
-                )
-            else:
-                self._out_of_order += 1
-                self.get_logger().warning(
-                    f"dropped a sample out of order: {t:.9g} s after {self._t_last:.9g} s "
-                    f"({self._out_of_order} so far)",
-                    throttle_duration_sec=2.0,
-                )
-                return
-        self._t_last = t
-        self._feed(t, float(q), float(r))
+        elif drop is Drop.OUT_OF_ORDER:
+            self.get_logger().warning(
+                f"dropped a sample out of order: {t:.9g} s after {t_last:.9g} s "
+                f"({session.out_of_order} so far)",
+                throttle_duration_sec=2.0,
+            )
 
-    def _feed(self, t: float, q: float, r: float, *, batch: bool = True) -> None:
-        # The node drops samples at or before the latest one, so the core never sees a
-        # jump back (its own backward_reset never fires).
-        est = self._estimator
-        gaps = est.gap_restarts
-        est.update(t, q, r)
-        if est.gap_restarts > gaps:
-            self._gap_restarted(t)
-        if self._startup is not None:
-            # Kept until the filter starts, to replay them if a prior arrives first.
-            if est.initialised:
-                self._startup = None
-            elif len(self._startup) < STARTUP_MAX_SAMPLES:
-                self._startup.append((t, q, r))
-            else:
-                self._startup = None
-        if batch and self._batch_timer is not None:
-            # All samples since the start: fit_decay skips the transient itself.
-            self._batch_skip += 1
-            if self._batch_skip >= self._batch_stride:
-                self._batch_skip = 0
-                self._batch.append((t, q, r))
-                if len(self._batch) >= BATCH_MAX_SAMPLES:
-                    # Thin out rather than drop the start: the span is what fixes alpha.
-                    self._batch = self._batch[::2]
-                    self._batch_stride *= 2
+    def _on_prediction(self, msg: DecayPrediction) -> None:
+        self._session.on_prediction(_prior_of(msg))
 
-    def _gap_restarted(self, t: float) -> None:
-        """Flag a restart of the online fit after a gap: logged, and one RESET."""
-        self._gap_restarts += 1
-        self._announced_convergence = False
-        self.get_logger().warning(
-            f"no sample for more than a nutation period before {t:.6g} s: the online fit "
-            f"starts over ({self._gap_restarts} such gaps so far)"
-        )
-        self._publish_reset(t)
-
+    # --- outputs ----------------------------------------------------------
     def _publish_reset(self, stamp: float | None) -> None:
         # Published at once, so that a listener sees it whatever the rate.
-        msg = self._message(self._estimator.estimate(), stamp=stamp)
+        msg = self._message(self._session.estimator.estimate(), stamp=stamp)
         msg.status = DecayEstimate.STATUS_RESET
         self._pub.publish(msg)
 
-    def _on_prediction(self, msg: DecayPrediction) -> None:
-        old = self._prediction
-        changed = old is not None and (old.model != msg.model or old.parameters != msg.parameters)
-        self._prediction = msg
-        inertia = _inertia_from(msg)
-        new_inertia = inertia != self._inertia
-        self._inertia = inertia
-        if changed:
-            self._start_over("the dynamics' parameters changed")
-            return
-        if old is not None:
-            return  # the same system republished (e.g. after a reset)
-        # The first prediction: its prior and inertia configure the filter.
-        if self._startup is not None:
-            replay, self._startup = self._startup, []
-            self._estimator = self._new_estimator(self._values)
-            for t, q, r in replay:
-                self._feed(t, q, r, batch=False)
-        elif new_inertia and axis_ratio(inertia) != 1.0:
-            self._start_over("the inertia arrived after the filter started")
-
-    def _start_over(
-        self,
-        why: str,
-        *,
-        stamp: float | None = None,
-        estimator: OnlineDecayEstimator | None = None,
-    ) -> None:
-        self._resets += 1
-        self.get_logger().info(f"starting over: {why}")
-        self._estimator = estimator if estimator is not None else self._new_estimator(self._values)
-        self._startup = []
-        self._batch = []
-        self._batch_stride, self._batch_skip = 1, 0
-        self._t_last = None
-        self._announced_convergence = False
-        self._publish_reset(stamp)
-
-    # --- outputs ----------------------------------------------------------
     def _message(self, fit: DecayFit, *, stamp: float | None = None) -> DecayEstimate:
         msg = DecayEstimate()
         for name, value in fit.message_fields().items():
             setattr(msg, name, value)
         if fit.status is FitStatus.RESET:
-            # The node says RESET once (in _start_over, or when the core restarted
+            # The session says RESET once (a start over, or the estimator's restart
             # after a gap); until the fit has data again it is WAITING.
             msg.status = DecayEstimate.STATUS_WAITING
         if stamp is None:
-            stamp = fit.time if self._t_last is not None else None
+            stamp = fit.time if self._session.t_last is not None else None
         if stamp is None or not math.isfinite(stamp):
             msg.header.stamp = self.get_clock().now().to_msg()
         else:
             msg.header.stamp = time_msg(max(stamp, 0.0))
         msg.header.frame_id = self._frame_id
-        pred = self._prediction
-        return fill_prediction_check(
-            msg, float(pred.t_hat) if pred is not None and pred.has_t_hat else None
-        )
+        pred = self._session.prediction
+        return fill_prediction_check(msg, pred.t_hat if pred is not None else None)
 
     def _on_timer(self) -> None:
-        fit = self._estimator.estimate()
+        fit = self._session.estimator.estimate()
         self._pub.publish(self._message(fit))
-        if fit.converged and not self._announced_convergence:
-            self._announced_convergence = True
-            lo, hi = fit.t_hat_interval or (0.0, None)
-            upper = f"{hi:.4g}" if hi is not None else "inf"
-            self.get_logger().info(
-                f"converged after {fit.samples} samples: t_hat = {fit.t_hat or 0.0:.4g} s "
-                f"[{lo:.4g}, {upper}] (95 %), Omega = {fit.nutation_frequency:.4g} rad/s"
-            )
+        text = self._session.convergence(fit)
+        if text is not None:
+            self.get_logger().info(text)
 
     def _on_batch_timer(self) -> None:
-        if len(self._batch) < 16:
-            return
-        data = np.asarray(self._batch)
-        ekf = self._estimator.estimate()
-        hint = self._prior(self._values)
-        if ekf.nutation_frequency != 0.0 and ekf.status is not FitStatus.WAITING:
-            hint = ekf.nutation_frequency
-        noise = float(self._values["noise_std"])
         try:
-            fit = fit_decay(
-                data[:, 0],
-                data[:, 1],
-                data[:, 2],
-                inertia=self._inertia,
-                skip_transient=float(self._values["skip_transient"]),
-                modes=int(self._values["batch_modes"]),
-                noise_std=noise if noise > 0.0 else None,
-                nutation_frequency=hint,
-                converge_rel_std=float(self._values["converge_rel_std"]),
-                bias=self._input == "imu",
-            )
+            checked = self._session.batch_check()
         except NutationSimError as exc:
             self.get_logger().debug(f"batch cross-check skipped: {exc}")
             return
-        # fit_decay's amplitude refers to the first fitted sample; carry it to the last
-        # one, so that as on decay_estimate the stamp is the latest sample's time.
-        t_end = float(data[-1, 0])
-        growth = math.exp(min(fit.alpha * (t_end - fit.time), 700.0))
-        fit = dataclasses.replace(fit, amplitude=fit.amplitude * growth, time=t_end)
-        self._batch_pub.publish(self._message(fit, stamp=t_end))
-        self.get_logger().info(
-            f"batch cross-check ({fit.method}, {fit.samples} samples): "
-            f"{_describe(fit)}; ekf: {_describe(ekf)}"
-        )
+        if checked is not None:
+            fit, online = checked
+            self._batch_pub.publish(self._message(fit, stamp=fit.time))
+            self.get_logger().info(batch_text(fit, online))
 
     def close(self) -> None:
-        text = (
-            f"{self._rejected} non-finite and {self._out_of_order} out-of-order samples "
-            f"dropped, {self._resets} restarts, {self._gap_restarts} after a gap"
-        )
+        text = self._session.closing_text()
         if self.context.ok():
             self.get_logger().info(text)
         else:
             # After a signal the context is gone and /rosout with it: say it on stderr.
             print(f"[INFO] [{self.get_name()}]: {text}", file=sys.stderr)
-
-
-def _describe(fit: DecayFit) -> str:
-    if fit.t_hat is None:
-        return fit.status.name
-    std = damping_time_std(fit.alpha, fit.alpha_std) or 0.0
-    return f"t_hat = {fit.t_hat:.4g} +- {std:.2g} s ({fit.status.name})"
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -34,6 +34,7 @@ from rclpy.clock import Clock as RclpyClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
 
+from nutation_sim.config.paramfile import PHYSICS_KEYS, hub_inertia, parameters_from_mapping
 from nutation_sim.core import predict
 from nutation_sim.core.cosim import HostPlant
 from nutation_sim.core.params import DamperParameters
@@ -41,52 +42,10 @@ from nutation_sim.core.rigid_body import RigidBody
 from nutation_sim.errors import NutationSimError, ParameterError
 from nutation_sim.nodes._common import LATCHED, prediction_to_msg, run_node, time_msg
 from nutation_sim.nodes._parameters import NodeParameters, Param
+from nutation_sim.nodes._tables import HOST_PARAMETERS
 from nutation_sim.nodes.lockstep import LockstepHost
 
 __all__ = ["HOST_PARAMETERS", "HostNode", "declare_host_parameters", "main"]
-
-# (name, default, description with unit, low, high); defaults: the spin table on a
-# 20 kg hub (the dynamics node's defaults). All read-only.
-_HOST: tuple[tuple[str, float, str, float, float], ...] = (
-    ("spin_rate", 6.0 * math.pi, "p, spin rate about x at start [rad/s]", 1e-6, 1e5),
-    ("inertia.spin", 0.48, "Ix of the hub alone, about its centre of mass [kg m^2]", 1e-9, 1e9),
-    ("inertia.transverse", 0.4, "Iy of the hub alone [kg m^2]", 1e-9, 1e9),
-    ("inertia.transverse_z", 0.0, "Iz of the hub alone [kg m^2]; 0 = equal to Iy", 0.0, 1e9),
-    ("body.mass", 20.0, "M, the hub's mass [kg]", 1e-9, 1e12),
-    ("initial.q", 0.0, "q at t = 0 [rad/s]", -1e4, 1e4),
-    ("initial.r", 0.0, "r at t = 0 [rad/s]", -1e4, 1e4),
-    ("step", 1e-3, "lockstep interval h [s]", 1e-6, 10.0),
-    ("duration", 0.0, "simulation time to run [s]; 0 = until stopped", 0.0, 1e9),
-    ("wrench_timeout", 1.0, "wall time to wait for the damper's wrench [s]", 1e-3, 3600.0),
-    ("external_torque.hold", 0.1, "how long a received torque is applied [s]", 0.0, 1e6),
-    ("external_torque.max", 1e3, "largest accepted torque [N m]", 0.0, 1e9),
-    ("max_impulse", 1e3, "largest accepted angular impulse [N m s]", 0.0, 1e9),
-)
-# Read for decay_prediction only (the slider itself is the damper node's).
-_PREDICTION: tuple[tuple[str, float, str, float, float], ...] = (
-    ("slider.mass", 0.24, "slider mass, for the prediction only [kg]", 1e-12, 1e6),
-    ("slider.offset", 0.15, "rail offset along x, for the prediction only [m]", 1e-9, 1e3),
-    ("slider.stiffness", 103.1807922507486, "K, for the prediction only [N/m]", 1e-12, 1e12),
-    ("slider.damping", 4.976282763286233, "c, for the prediction only [N s/m]", 0.0, 1e12),
-    ("slider.travel", 0.025, "L, for the prediction only [m]", 1e-9, 1e3),
-)
-
-
-#: Every host node's parameters (the suite's Param table style).
-HOST_PARAMETERS: tuple[Param, ...] = (
-    *(
-        Param(name, default, text, range=(low, high), read_only=True)
-        for name, default, text, low, high in _HOST + _PREDICTION
-    ),
-    Param("frame_id", "body", "frame_id of the published messages", read_only=True),
-    Param(
-        "wait_for_subscribers",
-        0,
-        "hold step 0 until imu has this many matched subscriptions (a recorder) [1]",
-        range=(0, 1000),
-        read_only=True,
-    ),
-)
 
 
 def declare_host_parameters(node: Node, extra: tuple[Param, ...] = ()) -> dict[str, Any]:
@@ -97,23 +56,12 @@ def declare_host_parameters(node: Node, extra: tuple[Param, ...] = ()) -> dict[s
     return dict(config.values)
 
 
-def system_parameters(values: dict[str, Any]) -> DamperParameters:
-    """Hub and slider as the suite's free-floating DamperParameters (raises
-    ParameterError with the reason)."""
-    iz = values["inertia.transverse_z"]
-    return DamperParameters(
-        inertia_spin=values["inertia.spin"],
-        inertia_transverse=values["inertia.transverse"],
-        inertia_transverse_z=None if iz == 0.0 else iz,
-        slider_mass=values["slider.mass"],
-        slider_offset=values["slider.offset"],
-        slider_stiffness=values["slider.stiffness"],
-        slider_damping=values["slider.damping"],
-        slider_travel=values["slider.travel"],
-        spin_rate=values["spin_rate"],
-        body_mass=values["body.mass"],
-        mount="free",
-    )
+def system_parameters(values: Mapping[str, Any]) -> DamperParameters:
+    """Hub and slider as the suite's free-floating DamperParameters, the coupled
+    model's (raises ParameterError with the reason)."""
+    mapping = {k: values[k] for k in PHYSICS_KEYS if k in values}
+    params, _, _ = parameters_from_mapping({**mapping, "model": "coupled", "mount": "free"})
+    return params
 
 
 def start_lockstep(
@@ -165,8 +113,8 @@ class HostNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("host", **kwargs)
         values = declare_host_parameters(self)
-        iz = values["inertia.transverse_z"] or values["inertia.transverse"]
-        inertia = (values["inertia.spin"], values["inertia.transverse"], iz)
+        inertia = hub_inertia(values)
+        iz = inertia[2]
         for big, s1, s2 in ((inertia[0], inertia[1], iz), (inertia[1], inertia[0], iz)):
             if big > (s1 + s2) * (1.0 + 1e-12):
                 raise ParameterError(f"inertia {list(inertia)} kg m^2: no rigid body has these")

@@ -30,8 +30,6 @@ as time jumping back.
 
 from __future__ import annotations
 
-import heapq
-import itertools
 import math
 import time
 from collections.abc import Callable
@@ -50,8 +48,10 @@ from std_srvs.srv import Trigger
 
 from nutation_sim.core.cosim import HostPlant
 from nutation_sim.core.effector import Wrench
+from nutation_sim.core.schedule import Schedule, boundary_index
 from nutation_sim.errors import NutationSimError
 from nutation_sim.nodes._common import STATE_QOS, time_msg, time_seconds
+from nutation_sim.suite.msgfill import gyro_covariance, init_imu
 
 __all__ = ["LockstepCounters", "LockstepHost", "latency_summary"]
 
@@ -118,14 +118,12 @@ class LockstepHost:
         self._waiting = False
         self._sent_wall = 0.0
         self._wrench = Wrench()
-        self._torque: Vec3 = (0.0, 0.0, 0.0)
-        self._torque_until = -math.inf
-        self._scheduled: list[tuple[float, int, Vec3]] = []
-        self._sequence = itertools.count()
+        self._schedule: Schedule[Vec3] = Schedule()  # impulses at step boundaries
         self._motion_msg = BodyMotion()
         self._motion_msg.header.frame_id = frame_id
-        self._imu = self._new_imu()
-        self._imu.header.frame_id = frame_id
+        # Truth, noise off: a tiny non-zero rate variance says "known" (REP 145).
+        self._imu = init_imu(Imu(), frame_id=frame_id)
+        self._imu.angular_velocity_covariance = gyro_covariance(0.0)
         self.clock_pub = node.create_publisher(Clock, "/clock", 10)
         self.motion_pub = node.create_publisher(BodyMotion, "body_motion", STATE_QOS)
         self.imu_pub = node.create_publisher(Imu, "imu", STATE_QOS)
@@ -227,7 +225,7 @@ class LockstepHost:
         """Integrate to t_{k+1} with the held wrench; then the next step or the end."""
         self._waiting = False
         t = self.now
-        torque = self._torque if t < self._torque_until else (0.0, 0.0, 0.0)
+        torque = self._schedule.torque.at(t)
         try:
             self.plant.advance(self.step, self._wrench, torque)
         except NutationSimError as exc:
@@ -236,8 +234,7 @@ class LockstepHost:
             return
         self.k += 1
         self.counters.steps += 1
-        while self._scheduled and self._scheduled[0][0] <= self.now + 1e-12:
-            _, _, impulse = heapq.heappop(self._scheduled)
+        for impulse in self._schedule.impulses.pop_due(self.now + 1e-12):
             self.plant.apply_impulse(impulse)
             self.node.get_logger().info(f"impulse {list(impulse)} N m s at t = {self.now:.6f} s")
         if self.duration > 0.0 and self.now >= self.duration - 0.5 * self.step:
@@ -266,8 +263,7 @@ class LockstepHost:
             self.counters.rejected_wrenches += 1
             self.node.get_logger().warning(f"external torque {list(torque)} rejected")
             return
-        self._torque = torque
-        self._torque_until = self.now + self.torque_hold if any(torque) else -math.inf
+        self._schedule.torque.hold(torque, self.now, self.torque_hold)
 
     def _on_impulse(
         self, request: ApplyImpulse.Request, response: ApplyImpulse.Response
@@ -282,14 +278,11 @@ class LockstepHost:
             response.message = f"impulse magnitude exceeds max_impulse = {self.max_impulse:g} N m s"
         else:
             # Applied at the first step boundary at or after the requested time.
-            at = max(when, self.now)
-            k_at = math.ceil(at / self.step - 1e-9)
-            if self._waiting:
-                k_at = max(k_at, self.k + 1)  # step k is already out: the next boundary
+            k_at = boundary_index(when, self.k, self.step, sent=self._waiting)
             if k_at <= self.k:
                 self.plant.apply_impulse(impulse)
             else:
-                heapq.heappush(self._scheduled, (k_at * self.step, next(self._sequence), impulse))
+                self._schedule.impulses.push(k_at * self.step, impulse)
             response.success = True
             response.message = f"impulse {list(impulse)} N m s at t = {k_at * self.step:.6f} s"
             response.time = k_at * self.step
@@ -301,22 +294,12 @@ class LockstepHost:
         self.plant.reset()
         self.k = 0
         self._wrench = Wrench()
-        self._scheduled.clear()
-        self._torque_until = -math.inf
+        self._schedule.clear()
         response.success, response.message = True, "host reset to t = 0"
         self.node.get_logger().info(response.message)
         if self.started and not self.finished:
             self._send()  # an answer still due for the old time is stale and ignored
         return response
-
-    @staticmethod
-    def _new_imu() -> Imu:
-        imu = Imu()
-        # Truth, noise off: a tiny non-zero variance says "known" (REP 145).
-        imu.orientation_covariance = [1e-12, 0.0, 0.0, 0.0, 1e-12, 0.0, 0.0, 0.0, 1e-12]
-        imu.angular_velocity_covariance = [1e-12, 0.0, 0.0, 0.0, 1e-12, 0.0, 0.0, 0.0, 1e-12]
-        imu.linear_acceleration_covariance = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        return imu
 
 
 def latency_summary(latencies: list[float]) -> str:

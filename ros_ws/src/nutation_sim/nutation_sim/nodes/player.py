@@ -1,13 +1,9 @@
 """The ``player`` node: replays a rosbag2 MCAP bag (ours or any rosbag2 wrote).
 
 Every message is published as the serialized bytes stored in the bag (raw
-publish), with the recorded timing: message k is due at
-
-    wall(k) = wall_anchor + (log_time(k) - bag_anchor) / rate
-
-against the monotonic clock, so lateness never accumulates (the schedule is
-absolute, not a chain of sleeps). A playback thread does the waiting and
-publishing; the executor serves the services.
+publish), with the recorded timing on an absolute schedule against the monotonic
+clock, so lateness never accumulates (:class:`nutation_sim.bag.playback.Playback`).
+A playback thread does the waiting and publishing; the executor serves the services.
 
 Publishers use the QoS the bag's publishers offered (``offered_qos_profiles``):
 best-effort if any of them was, transient-local if all were, so latched topics
@@ -39,53 +35,33 @@ from __future__ import annotations
 
 import sys
 import threading
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from nutation_sim.bag import BagReader, Qos, SchemaStore
+from nutation_sim.bag import BagReader, SchemaStore
 from nutation_sim.bag.errors import BagError, UnknownTypeError
+from nutation_sim.bag.playback import (
+    Playback,
+    one_line,
+    parse_remaps,
+    select_topics,
+    type_mismatch,
+)
 from nutation_sim.errors import ParameterError
-from nutation_sim.nodes._bag_support import get_message, qos_from_bag
+from nutation_sim.nodes._bag_support import VOLATILE_DEPTH, get_message, replay_qos
 from nutation_sim.nodes._common import EXIT_BAD_PARAMETERS, EXIT_OK, run_node
 from nutation_sim.nodes._parameters import HUGE, NodeParameters, Param
 
-#: Publisher depth of volatile topics (a burst in the bag is not dropped on our side).
-VOLATILE_DEPTH = 1000
 CLOCK_TOPIC = "/clock"
 
 _exit_status = EXIT_OK  # set by a player that failed while playing (read by main)
-
-
-def replay_qos(profiles: Sequence[Qos]) -> QoSProfile:
-    """The publisher profile that reproduces what the recorded publishers offered."""
-    if not profiles:
-        return QoSProfile(depth=VOLATILE_DEPTH)
-    best_effort = any(p.reliability == "best_effort" for p in profiles)
-    latched = all(p.durability == "transient_local" for p in profiles)
-    depth = max(1, max(p.depth for p in profiles)) if latched else VOLATILE_DEPTH
-    profile = qos_from_bag(profiles[0], depth=depth)
-    profile.history = HistoryPolicy.KEEP_LAST
-    profile.reliability = (
-        ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE
-    )
-    profile.durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
-    return profile
-
-
-def _one_line(text: str) -> str:
-    return " ".join(text.split())
-
-
-def _absolute(name: str) -> str:
-    return name if name.startswith("/") else "/" + name
 
 
 @dataclass
@@ -153,24 +129,18 @@ class PlayerNode(Node):
         self._config = NodeParameters(self, PARAMETERS, apply=self._apply_parameters)
         value = self._config
         self._shutdown_on_end = shutdown_on_end
-        self._rate = float(value["rate"])
-        self._loop = bool(value["loop"])
-        self._clock_period = 1.0 / float(value["clock_rate"])
         self._wait_subscribers = bool(value["wait_for_subscribers"])
         self._wait_timeout = float(value["wait_for_subscribers_timeout"])
         self._reader = self._open_bag()
-
-        self._cond = threading.Condition()
-        self._paused = bool(value["start_paused"])
-        self._stop = False
-        self._anchor_wall = time.monotonic()
-        self._anchor_bag = self._start_ns
-        self._next_clock = 0.0
-        self._started = False
-        self._loops = 0
-        self._lateness_max = 0.0
-        self._lateness_sum = 0.0
-        self._published = 0
+        self._playback = Playback(
+            self._reader,
+            list(self._tracks),
+            start_ns=self._start_ns,
+            rate=float(value["rate"]),
+            paused=bool(value["start_paused"]),
+            loop=bool(value["loop"]),
+            clock_period=1.0 / float(value["clock_rate"]),
+        )
         self.finished = threading.Event()
         """Set when playback has ended (end of bag, error or close)."""
         self.error: str | None = None
@@ -195,7 +165,7 @@ class PlayerNode(Node):
         try:
             reader = BagReader(path)
         except BagError as exc:
-            exc.args = (_one_line(str(exc)),)  # run_node prints it as one line
+            exc.args = (one_line(str(exc)),)  # run_node prints it as one line
             raise
         self._reader = reader
         try:
@@ -219,33 +189,14 @@ class PlayerNode(Node):
         )
         return (
             f"playing {self._reader.path} ({self._reader.message_count} messages, "
-            f"{self._reader.duration_ns / 1e9:.3f} s) at rate {self._rate:g}: {names}"
-            + (" [paused]" if self._paused else "")
+            f"{self._reader.duration_ns / 1e9:.3f} s) at rate {self._playback.rate:g}: {names}"
+            + (" [paused]" if self._playback.paused else "")
         )
 
     def _setup_tracks(self, topics: Any, remap: Any, clock: bool) -> None:
         bag_topics = {t.name: t for t in self._reader.topics}
-        wanted = list(bag_topics)
-        if topics:
-            wanted = [_absolute(str(t)) for t in topics if str(t)]
-            unknown = [t for t in wanted if t not in bag_topics]
-            if unknown:
-                raise ParameterError(
-                    f"topics: the bag has no {', '.join(unknown)}; "
-                    f"it has {', '.join(bag_topics) or 'no topics'}"
-                )
-        renames: dict[str, str] = {}
-        for rule in remap or []:
-            source, sep, target = str(rule).partition(":=")
-            if not sep or not source or not target:
-                raise ParameterError(f"remap: {rule!r} is not of the form from:=to")
-            source = _absolute(source)
-            if source not in bag_topics:
-                raise ParameterError(f"remap: the bag has no topic {source}")
-            try:
-                renames[source] = self.resolve_topic_name(target)
-            except Exception as exc:  # rclpy's name validation errors
-                raise ParameterError(f"remap: invalid topic name {target!r}: {exc}") from None
+        wanted = select_topics(list(bag_topics), topics)
+        renames = parse_remaps(remap, bag_topics, self.resolve_topic_name)
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if clock else None
         store = SchemaStore()
         self._tracks: dict[str, _Track] = {}
@@ -260,7 +211,9 @@ class PlayerNode(Node):
             except UnknownTypeError as exc:
                 self.get_logger().warning(f"not playing {name}: {exc}")
                 continue
-            self._check_hash(store, name, info.type, info.type_hash)
+            mismatch = type_mismatch(store, name, info.type, info.type_hash)
+            if mismatch is not None:
+                self.get_logger().warning(mismatch)
             qos = replay_qos(info.offered_qos_profiles)
             self._tracks[name] = _Track(
                 bag_topic=name,
@@ -273,102 +226,51 @@ class PlayerNode(Node):
         if not self._tracks:
             raise ParameterError(f"nothing to play in {self._reader.path}")
 
-    def _check_hash(self, store: SchemaStore, topic: str, type_name: str, recorded: str) -> None:
-        if not recorded:
-            return
-        try:
-            installed = store.get(type_name).type_hash
-        except BagError:
-            return
-        if installed and installed != recorded:
-            self.get_logger().warning(
-                f"{topic}: the bag's {type_name} ({recorded}) differs from the installed "
-                f"definition ({installed}); subscribers may misread its messages"
-            )
-
     def _apply_parameters(self, changed: frozenset[str]) -> None:
         """Post-set: a new rate applies from the current playback time on."""
         if "rate" in changed:
-            with self._cond:
-                self._reanchor()
-                self._rate = float(self._config["rate"])
-                self._cond.notify_all()
+            self._playback.rate = float(self._config["rate"])
 
-    # ------------------------------------------------------------------ playback time
-    def _bag_now(self) -> int:
-        """The playback time [ns of log time]; call with the lock held."""
-        if self._paused or not self._started:
-            return self._anchor_bag
-        elapsed = time.monotonic() - self._anchor_wall
-        return self._anchor_bag + round(elapsed * self._rate * 1e9)
-
-    def _reanchor(self) -> None:
-        self._anchor_bag = self._bag_now()
-        self._anchor_wall = time.monotonic()
-
+    # ------------------------------------------------------------------ state
     @property
     def paused(self) -> bool:
-        return self._paused
+        return self._playback.paused
 
     @property
     def published_count(self) -> int:
-        return self._published
+        return self._playback.published
 
     @property
     def playback_time_ns(self) -> int:
-        with self._cond:
-            return self._bag_now()
+        return self._playback.time_ns
 
     def pause(self) -> bool:
         """Pause; False if already paused."""
-        with self._cond:
-            if self._paused:
-                return False
-            self._reanchor()
-            self._paused = True
-            self._cond.notify_all()
-            return True
+        return self._playback.pause()
 
     def resume(self) -> bool:
         """Resume from the paused playback time; False if not paused."""
-        with self._cond:
-            if not self._paused:
-                return False
-            self._anchor_wall = time.monotonic()
-            self._paused = False
-            self._cond.notify_all()
-            return True
+        return self._playback.resume()
 
     # ------------------------------------------------------------------ services
-    def _where(self) -> str:
-        with self._cond:
-            t = (self._bag_now() - self._reader.start_time_ns) / 1e9
-        state = "finished" if self.finished.is_set() else "paused" if self._paused else "playing"
-        return f"{state} at {t:.3f} s, {self._published} messages published"
+    def _reply(self, response: Trigger.Response, prefix: str = "") -> Any:
+        response.success = True
+        response.message = prefix + self._playback.status(finished=self.finished.is_set())
+        return response
 
     def _on_pause(self, request: Trigger.Request, response: Trigger.Response) -> Any:
-        changed = self.pause()
-        response.success = True
-        response.message = ("paused " if changed else "already paused ") + self._where()
-        return response
+        return self._reply(response, "paused " if self.pause() else "already paused ")
 
     def _on_resume(self, request: Trigger.Request, response: Trigger.Response) -> Any:
-        changed = self.resume()
-        response.success = True
-        response.message = ("resumed " if changed else "not paused ") + self._where()
-        return response
+        return self._reply(response, "resumed " if self.resume() else "not paused ")
 
     def _on_toggle(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         if not self.pause():
             self.resume()
-        response.success = True
-        response.message = self._where()
-        return response
+        return self._reply(response)
 
     def _on_status(self, request: Trigger.Request, response: Trigger.Response) -> Any:
-        response.success = True
-        response.message = self._where()
-        return response
+        return self._reply(response)
 
     # ------------------------------------------------------------------ the playback thread
     def _publish_clock(self, bag_ns: int) -> None:
@@ -377,124 +279,59 @@ class PlayerNode(Node):
             msg.clock.sec, msg.clock.nanosec = divmod(max(0, bag_ns), 1_000_000_000)
             self._clock_pub.publish(msg)
 
-    def _wait_until(self, log_time_ns: int) -> bool:
-        """Block until the message at log_time_ns is due; False when stopping."""
-        with self._cond:
-            while True:
-                if self._stop:
-                    return False
-                now = time.monotonic()
-                if self._clock_pub is not None and now >= self._next_clock:
-                    self._publish_clock(self._bag_now())
-                    self._next_clock += self._clock_period
-                    if self._next_clock <= now:
-                        self._next_clock = now + self._clock_period
-                timeout: float | None = None
-                if not self._paused:
-                    due = self._anchor_wall + (log_time_ns - self._anchor_bag) / (self._rate * 1e9)
-                    if now >= due:
-                        late = now - due
-                        self._lateness_max = max(self._lateness_max, late)
-                        self._lateness_sum += late
-                        return True
-                    timeout = due - now
-                if self._clock_pub is not None:
-                    until_clock = max(0.0, self._next_clock - now)
-                    timeout = until_clock if timeout is None else min(timeout, until_clock)
-                self._cond.wait(timeout)
-
     def _wait_for_subscribers(self) -> None:
         if not self._wait_subscribers:
             return
-        deadline = time.monotonic() + self._wait_timeout
-        while True:
-            missing = [
+        missing = self._playback.wait_for(
+            lambda: [
                 t.out_topic
                 for t in self._tracks.values()
-                if t.messages and not self._has_subscriber(t)
-            ]
-            if not missing:
-                return
-            if time.monotonic() >= deadline:
-                self.get_logger().warning(
-                    f"no subscriber after {self._wait_timeout:g} s on {', '.join(missing)}; "
-                    "playing anyway"
-                )
-                return
-            with self._cond:
-                if self._stop:
-                    return
-                self._cond.wait(0.01)
+                if t.messages and int(t.publisher.get_subscription_count()) == 0
+            ],
+            self._wait_timeout,
+        )
+        if missing:
+            self.get_logger().warning(
+                f"no subscriber after {self._wait_timeout:g} s on {', '.join(missing)}; "
+                "playing anyway"
+            )
 
-    @staticmethod
-    def _has_subscriber(track: _Track) -> bool:
-        return int(track.publisher.get_subscription_count()) > 0
-
-    def _publish(self, track: _Track, data: Any) -> None:
+    def _publish(self, topic: str, data: Any) -> None:
+        track = self._tracks[topic]
         track.publisher.publish(data if type(data) is bytes else bytes(data))
         track.published += 1
-        self._published += 1
-
-    def _latched_before_start(self) -> None:
-        """With a start offset, latched topics start with their last earlier message."""
-        latched = [name for name, t in self._tracks.items() if t.latched]
-        if not latched or self._start_ns <= self._reader.start_time_ns:
-            return
-        last: dict[str, Any] = {}
-        for rec in self._reader.records(latched, stop=self._start_ns):
-            last[rec.topic] = rec.data
-        for name, data in last.items():
-            self._publish(self._tracks[name], data)
 
     def _run(self) -> None:
         global _exit_status
+        playback = self._playback
         try:
             self._wait_for_subscribers()
-            self._latched_before_start()
-            topics = list(self._tracks)
-            while True:
-                with self._cond:
-                    self._anchor_bag = self._start_ns
-                    self._anchor_wall = time.monotonic()
-                    self._next_clock = self._anchor_wall
-                    self._started = True
-                for rec in self._reader.records(topics, start=self._start_ns):
-                    if not self._wait_until(rec.log_time_ns):
-                        return
-                    self._publish(self._tracks[rec.topic], rec.data)
-                self._loops += 1
-                if not self._loop or self._stop:
-                    break
+            latched = [name for name, t in self._tracks.items() if t.latched]
+            tick = self._publish_clock if self._clock_pub is not None else None
+            if not playback.run(self._publish, latched=latched, tick=tick):
+                return
             self.get_logger().info(self.summary())
         except BagError as exc:
-            self.error = _one_line(str(exc))
+            self.error = one_line(str(exc))
             _exit_status = EXIT_BAD_PARAMETERS
             self.get_logger().error(f"playback stopped: {self.error}")
         except Exception as exc:
-            if self.context.ok() and not self._stop:
+            if self.context.ok() and not playback.stopped:
                 self.error = f"{type(exc).__name__}: {exc}"
                 _exit_status = EXIT_BAD_PARAMETERS
                 self.get_logger().error(f"playback stopped: {self.error}")
             return
         finally:
             self.finished.set()
-        if self._shutdown_on_end and not self._stop:
+        if self._shutdown_on_end and not playback.stopped:
             self.context.try_shutdown()
 
     def summary(self) -> str:
-        n = max(1, self._published)
-        per_topic = ", ".join(f"{t.out_topic} {t.published}" for t in self._tracks.values())
-        return (
-            f"played {self._published} messages ({per_topic}) from {self._reader.path}, "
-            f"{self._loops} pass(es) at rate {self._rate:g}; lateness mean "
-            f"{1e3 * self._lateness_sum / n:.2f} ms, max {1e3 * self._lateness_max:.2f} ms"
-        )
+        return self._playback.summary({t.out_topic: t.published for t in self._tracks.values()})
 
     def close(self) -> None:
         """Stop the playback thread and close the bag (idempotent)."""
-        with self._cond:
-            self._stop = True
-            self._cond.notify_all()
+        self._playback.stop()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=5.0)
         self._reader.close()
@@ -507,3 +344,6 @@ def main(args: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+__all__ = ["CLOCK_TOPIC", "PARAMETERS", "VOLATILE_DEPTH", "PlayerNode", "replay_qos"]

@@ -17,39 +17,24 @@ Run info: the first nutation_msgs/DecayPrediction received is also decoded and
 its parameters and prediction stored with :func:`nutation_sim.bag.write_run_info`
 (keys are the dynamics node's parameter names: ``inertia.spin``, ``slider.mass``...).
 
-Losses are counted per topic: gaps in the publishers' sequence numbers (messages
-that never reached the recorder), messages the middleware reports lost, and
-messages the writer could not write (disk full: the error is logged once, what
-is already on disk is kept). ``close()`` (SIGINT, SIGTERM) finishes the bag and
-logs the summary. After a SIGKILL, ``nutation-sim bag recover`` restores every
-chunk but the one being filled, i.e. all but the last ``chunk_interval`` seconds.
+Losses are counted per topic (:mod:`nutation_sim.bag.recording`): sequence gaps,
+middleware reports and write failures (disk full: the error is logged once, what is
+already on disk is kept). ``close()`` (SIGINT, SIGTERM) finishes the bag and logs the
+summary. After a SIGKILL, ``nutation-sim bag recover`` restores every chunk but the
+one being filled, i.e. all but the last ``chunk_interval`` seconds.
 
-Parameters (all read-only)
-  output            bag directory (required)
-  overwrite         replace an existing bag (otherwise: error, exit code 2)
-  topics            names to record, relative ones resolved in the node's namespace;
-                    unset: the suite's topics, unless ``regex`` or ``all`` is set
-  regex             also record every topic whose name matches (re.search)
-  all               record every topic (hidden ones excepted)
-  exclude_regex     never record topics whose name matches
-  discovery_period  graph polling period [s]
-  queue_depth       subscription queue depth [messages]
-  qos_overrides     YAML file {topic: {reliability, durability, history, depth}}
-  max_bag_size      split files at this size [bytes], 0: no split
-  max_bag_duration  split files after this span of log time [s], 0: no split
-  chunk_size        chunk size [bytes]
-  chunk_interval    a chunk is written at the latest this long after its first message [s]
-  compression       chunk compression, zstd or none
-  fsync             fsync every chunk (survives power loss, slower)
+Parameters: :data:`PARAMETERS`, all read-only (they fix the bag and its
+subscriptions); ``topics`` unset records the suite's topics unless ``regex`` or
+``all`` is set.
 """
 
 from __future__ import annotations
 
-import re
+import contextlib
+import dataclasses
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -61,14 +46,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_policy_name_from_kind
 from rclpy.serialization import deserialize_message
 
-from nutation_sim.bag import BagWriter, SchemaStore, write_run_info
-from nutation_sim.bag.errors import (
-    BagError,
-    BagExistsError,
-    BagUsageError,
-    BagWriteError,
-    UnknownTypeError,
-)
+from nutation_sim.bag import BagWriter, SchemaStore
+from nutation_sim.bag.errors import BagExistsError, BagUsageError, UnknownTypeError
+from nutation_sim.bag.recording import Recording, TopicSelection, TopicStats
 from nutation_sim.errors import ParameterError
 from nutation_sim.nodes._bag_support import (
     adapt_to_offers,
@@ -77,6 +57,7 @@ from nutation_sim.nodes._bag_support import (
     policy_name,
     qos_to_bag,
     run_info_from_prediction,
+    take_queued,
 )
 from nutation_sim.nodes._common import run_node
 from nutation_sim.nodes._parameters import HUGE, NodeParameters, Param
@@ -90,31 +71,9 @@ DRAIN_BATCH = 256
 DRAIN_TIME = 1.0
 
 
-# --- the node -------------------------------------------------------------------
-
-
-@dataclass
-class TopicStats:
-    """Counts of one recorded topic."""
-
-    name: str
-    type: str
-    qos: str = ""
-    received: int = 0
-    written: int = 0
-    write_failed: int = 0
-    gaps: int = 0
-    """Messages missing from the publishers' sequence numbers (never received)."""
-    middleware_lost: int = 0
-    """Messages the middleware reported lost (QoS message_lost events)."""
-    incompatible_publishers: int = 0
-    _last_seq: dict[bytes, int] = field(default_factory=dict, repr=False)
-
-    @property
-    def lost(self) -> int:
-        """Messages published but not in the bag. Sequence gaps and middleware reports
-        overlap (the middleware reports the same missing samples), so the larger counts."""
-        return max(self.gaps, self.middleware_lost) + self.write_failed
+def _run_info(data: bytes) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The run info of a serialized DecayPrediction (see run_info_from_prediction)."""
+    return run_info_from_prediction(deserialize_message(data, get_message(PREDICTION_TYPE)))
 
 
 class _TopicSink:
@@ -139,12 +98,8 @@ class _TopicSink:
         if sub is None:
             return
         try:
-            for _ in range(DRAIN_BATCH):
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, True)
-                if taken is None:
-                    return
-                self.record(taken[0], taken[1])
+            for data, info in take_queued(sub, DRAIN_BATCH):
+                self.record(data, info)
         except AttributeError:  # an rclpy without Subscription.handle.take_message
             self.subscription = None
 
@@ -156,51 +111,21 @@ class _TopicSink:
         close began) and nothing after ``deadline`` (time.monotonic() [s]), so that a
         publisher that goes on publishing cannot keep the recorder from closing."""
         sub = self.subscription
-        taken_count = 0
         if sub is None:
             return 0
         limit = max(int(getattr(sub.qos_profile, "depth", 0) or 0), 1000)
-        try:
-            while taken_count < limit and time.monotonic() < deadline:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, True)
-                if taken is None:
-                    return taken_count
-                self.record(taken[0], taken[1])
-                taken_count += 1
-        except Exception:  # a destroyed handle or context: nothing left to take
-            return taken_count
-        return taken_count
+        taken = 0
+        with contextlib.suppress(Exception):  # a destroyed handle or context: none left
+            for data, info in take_queued(sub, limit, deadline):
+                self.record(data, info)
+                taken += 1
+        return taken
 
     def record(self, data: bytes, info: Mapping[str, Any]) -> None:
-        node = self.node
-        st = self.stats
-        if node._closed:
-            return
-        st.received += 1
-        seq = info.get("publication_sequence_number")
-        gid = info.get("publisher_gid")
-        if seq is not None and gid is not None:
-            key = gid.get("data", b"")
-            last = st._last_seq.get(key)
-            if last is None or seq > last:
-                if last is not None and seq > last + 1:
-                    st.gaps += seq - last - 1
-                st._last_seq[key] = seq
-        log_time = self.clock.now().nanoseconds
-        publish_time = info.get("source_timestamp") or log_time
-        if node._failure is not None:
-            st.write_failed += 1
-            return
-        try:
-            node._writer.write(st.name, data, log_time, publish_time)
-        except BagWriteError as exc:
-            st.write_failed += 1
-            node._on_write_error(exc)
-            return
-        st.written += 1
-        if self.run_info and not node._run_info_written:
-            node._store_run_info(st.name, data)
+        recording = self.node._recording
+        written = recording.record(self.stats, data, info, self.clock.now().nanoseconds)
+        if written and self.run_info and not recording.run_info_written:
+            recording.store_run_info(self.stats.name, lambda: _run_info(data))
 
     def on_incompatible_qos(self, event: Any) -> None:
         self.stats.incompatible_publishers = int(event.total_count)
@@ -216,80 +141,44 @@ class _TopicSink:
 
 
 #: The recorder's parameters: all read-only (they fix the bag and its subscriptions).
-PARAMETERS = (
-    Param("output", "", "Bag directory to write (required)", read_only=True),
-    Param("overwrite", False, "Replace an existing bag", read_only=True),
-    Param(
-        "topics",
-        Parameter.Type.STRING_ARRAY,
-        "Topics to record (relative names in the node's namespace); "
-        f"unset: {', '.join(SUITE_TOPICS)} unless regex or all is set",
-        read_only=True,
-    ),
-    Param(
-        "regex",
-        "",
-        "Also record topics whose name matches (Python re.search)",
-        read_only=True,
-    ),
-    Param("all", False, "Record every non-hidden topic", read_only=True),
-    Param("exclude_regex", "", "Never record topics whose name matches", read_only=True),
-    Param(
-        "discovery_period",
-        0.1,
-        "Period of the topic discovery [s]",
-        range=(0.005, 3600.0),
-        read_only=True,
-    ),
-    Param(
-        "queue_depth",
-        1000,
-        "Subscription queue depth [messages]",
-        range=(1, 1_000_000),
-        read_only=True,
-    ),
-    Param(
-        "qos_overrides",
-        "",
-        "YAML file of per-topic QoS: {topic: {reliability, durability, history, depth}}",
-        read_only=True,
-    ),
-    Param(
-        "max_bag_size",
-        0,
-        "Split files at this size [bytes]; 0: no split",
-        range=(0, 2**62),
-        read_only=True,
-    ),
-    Param(
-        "max_bag_duration",
-        0.0,
-        "Split files after this span of log time [s]; 0: no split",
-        range=(0.0, HUGE),
-        read_only=True,
-    ),
-    Param(
-        "chunk_size",
-        1024 * 1024,
-        "MCAP chunk size [bytes]",
-        range=(1024, 2**31 - 1),
-        read_only=True,
-    ),
-    Param(
-        "chunk_interval",
-        1.0,
-        "A chunk reaches the disk at most this long after its first message [s]",
-        range=(0.0, 3600.0),
-        read_only=True,
-    ),
-    Param(
-        "compression",
-        "zstd",
-        "Chunk compression.",
-        choices=("zstd", "none"),
-        read_only=True,
-    ),
-    Param("fsync", False, "fsync every chunk (survives power loss; slower)", read_only=True),
+PARAMETERS = tuple(
+    dataclasses.replace(p, read_only=True)
+    for p in (
+        Param("output", "", "Bag directory to write (required)"),
+        Param("overwrite", False, "Replace an existing bag"),
+        Param(
+            "topics",
+            Parameter.Type.STRING_ARRAY,
+            "Topics to record (relative names in the node's namespace); "
+            f"unset: {', '.join(SUITE_TOPICS)} unless regex or all is set",
+        ),
+        Param("regex", "", "Also record topics whose name matches (Python re.search)"),
+        Param("all", False, "Record every non-hidden topic"),
+        Param("exclude_regex", "", "Never record topics whose name matches"),
+        Param("discovery_period", 0.1, "Period of the topic discovery [s]", range=(0.005, 3600.0)),
+        Param("queue_depth", 1000, "Subscription queue depth [messages]", range=(1, 1_000_000)),
+        Param(
+            "qos_overrides",
+            "",
+            "YAML file of per-topic QoS: {topic: {reliability, durability, history, depth}}",
+        ),
+        Param("max_bag_size", 0, "Split files at this size [bytes]; 0: no split", range=(0, 2**62)),
+        Param(
+            "max_bag_duration",
+            0.0,
+            "Split files after this span of log time [s]; 0: no split",
+            range=(0.0, HUGE),
+        ),
+        Param("chunk_size", 1024 * 1024, "MCAP chunk size [bytes]", range=(1024, 2**31 - 1)),
+        Param(
+            "chunk_interval",
+            1.0,
+            "A chunk reaches the disk at most this long after its first message [s]",
+            range=(0.0, 3600.0),
+        ),
+        Param("compression", "zstd", "Chunk compression.", choices=("zstd", "none")),
+        Param("fsync", False, "fsync every chunk (survives power loss; slower)"),
+    )
 )
 
 
@@ -299,49 +188,34 @@ class RecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
         self._config = NodeParameters(self, PARAMETERS)
-        self._select_topics()
-        self._closed = False
-        self._failure: BagWriteError | None = None
-        self._lost_buffered = 0
-        self._run_info_written = False
-        self._stats: dict[str, TopicStats] = {}
+        value = self._config
+        # Raises a ParameterError (exit code 2) for an invalid selection.
+        self._selection = TopicSelection(
+            value["topics"],
+            regex=value["regex"],
+            exclude_regex=value["exclude_regex"],
+            record_all=bool(value["all"]),
+            resolve=self.resolve_topic_name,
+            default=SUITE_TOPICS,
+        )
+        self._depth = int(value["queue_depth"])
+        self._overrides = load_qos_overrides(str(value["qos_overrides"]), self.resolve_topic_name)
         self._subscriptions_by_topic: dict[str, Any] = {}
         self._sinks: list[_TopicSink] = []
-        self._skipped: dict[str, str] = {}  # topic -> why, reported once
         self._schemas = SchemaStore()
-        self._writer = self._open_bag()
+        self._recording = Recording(self._open_bag(), self.get_logger())
         # Discovery and flushing run on the wall clock: with use_sim_time a paused
         # or not-yet-started /clock must not stop the recorder from subscribing.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        interval = float(self._config["chunk_interval"])
+        interval = float(value["chunk_interval"])
         self._flush_timer = self.create_timer(
-            min(max(interval / 4.0, 0.01), 0.25), self._flush, clock=steady
+            min(max(interval / 4.0, 0.01), 0.25), self._recording.flush, clock=steady
         )
         self._discovery_timer = self.create_timer(
-            float(self._config["discovery_period"]), self.discover, clock=steady
+            float(value["discovery_period"]), self.discover, clock=steady
         )
-        self.get_logger().info(f"recording {self._describe_selection()} to {self._writer.path}")
+        self.get_logger().info(f"recording {self._selection.describe()} to {self.bag_path}")
         self.discover()
-
-    # ------------------------------------------------------------------ set-up
-    def _select_topics(self) -> None:
-        """What to record, from the parameters; ParameterError (exit code 2) if invalid."""
-        value = self._config
-        topics = value["topics"]
-        self._regex = self._compile("regex", value["regex"])
-        self._exclude = self._compile("exclude_regex", value["exclude_regex"])
-        self._all = bool(value["all"])
-        if topics is None and self._regex is None and not self._all:
-            topics = list(SUITE_TOPICS)
-        try:
-            self._explicit = {self.resolve_topic_name(t) for t in (topics or []) if t}
-        except Exception as exc:  # rclpy raises its own name validation errors
-            raise ParameterError(f"topics: invalid topic name: {exc}") from None
-        self._depth = int(value["queue_depth"])
-        overrides = str(value["qos_overrides"])
-        self._overrides = (
-            load_qos_overrides(overrides, self.resolve_topic_name) if overrides else {}
-        )
 
     def _open_bag(self) -> BagWriter:
         """The started writer. ParameterError without an output; BagExistsError for an
@@ -370,80 +244,43 @@ class RecorderNode(Node):
             raise
         return writer
 
-    def _describe_selection(self) -> str:
-        what = []
-        if self._explicit:
-            what.append(", ".join(sorted(self._explicit)))
-        if self._regex is not None:
-            what.append(f"topics matching {self._regex.pattern!r}")
-        if self._all:
-            what.append("all topics")
-        excluded = f", excluding {self._exclude.pattern!r}" if self._exclude else ""
-        return f"{'; '.join(what)}{excluded}"
-
-    @staticmethod
-    def _compile(name: str, pattern: Any) -> re.Pattern[str] | None:
-        if not pattern:
-            return None
-        try:
-            return re.compile(str(pattern))
-        except re.error as exc:
-            raise ParameterError(f"{name}: invalid regular expression {pattern!r}: {exc}") from None
-
     # ------------------------------------------------------------------ state
     @property
     def bag_path(self) -> Path:
-        return self._writer.path
+        return self._recording.writer.path
 
     @property
     def stats(self) -> dict[str, TopicStats]:
         """Counts per recorded topic (a live view)."""
-        return self._stats
+        return self._recording.stats
 
     @property
     def received_count(self) -> int:
-        return sum(s.received for s in self._stats.values())
+        return self._recording.received
 
     @property
     def written_count(self) -> int:
-        return sum(s.written for s in self._stats.values())
+        return self._recording.written
 
     @property
     def flushed_message_count(self) -> int:
         """Messages in chunks already handed to the OS (what survives a SIGKILL)."""
-        return self._writer.flushed_message_count
+        return self._recording.writer.flushed_message_count
 
     @property
     def recorded_topics(self) -> list[str]:
         return list(self._subscriptions_by_topic)
 
     # ------------------------------------------------------------------ discovery
-    def _selected(self, name: str) -> bool:
-        if self._exclude is not None and self._exclude.search(name):
-            return False
-        if name in self._explicit:
-            return True
-        hidden = any(part.startswith("_") for part in name.split("/"))
-        if hidden:
-            return False
-        if self._all:
-            return True
-        return self._regex is not None and self._regex.search(name) is not None
-
-    def _skip(self, name: str, why: str) -> None:
-        if self._skipped.get(name) != why:
-            self._skipped[name] = why
-            self.get_logger().warning(f"not recording {name}: {why}")
-
     def discover(self) -> None:
         """Subscribe to every selected topic that has appeared (called by a timer)."""
-        if self._closed:
+        if self._recording.closed:
             return
         for name, types in self.get_topic_names_and_types():
-            if name in self._subscriptions_by_topic or not self._selected(name):
+            if name in self._subscriptions_by_topic or not self._selection.selected(name):
                 continue
             if len(types) != 1:
-                self._skip(name, f"it has several types ({', '.join(types)})")
+                self._recording.skip(name, f"it has several types ({', '.join(types)})")
                 continue
             offers = self.get_publishers_info_by_topic(name)
             if not offers:
@@ -455,28 +292,21 @@ class RecorderNode(Node):
             msg_type = get_message(type_name)
             definition = self._schemas.get(type_name)
         except UnknownTypeError as exc:
-            self._skip(name, str(exc))
+            self._recording.skip(name, str(exc))
             return
         profiles = [o.qos_profile for o in offers]
         qos = self._overrides.get(name) or adapt_to_offers(profiles, self._depth)
-        hashes = {str(o.topic_type_hash) for o in offers} - {"INVALID", ""}
-        type_hash = hashes.pop() if len(hashes) == 1 else definition.type_hash
-        try:
-            self._writer.add_topic(
-                name,
-                type_name,
-                qos=[qos_to_bag(p) for p in profiles],
-                schema=definition,
-                type_hash=type_hash,
-            )
-        except BagWriteError as exc:
-            self._on_write_error(exc)
-            return
-        except BagError as exc:
-            self._skip(name, str(exc))
-            return
         qos_text = f"{policy_name(qos.reliability)}/{policy_name(qos.durability)}"
-        stats = TopicStats(name=name, type=type_name, qos=qos_text)
+        stats = self._recording.add_topic(
+            name,
+            type_name,
+            qos=[qos_to_bag(p) for p in profiles],
+            schema=definition,
+            offered_hashes=[str(o.topic_type_hash) for o in offers],
+            qos_text=qos_text,
+        )
+        if stats is None:
+            return
         sink = _TopicSink(self, stats, run_info=type_name == PREDICTION_TYPE)
         self._sinks.append(sink)
         events = SubscriptionEventCallbacks(
@@ -485,91 +315,23 @@ class RecorderNode(Node):
         sink.subscription = self._subscriptions_by_topic[name] = self.create_subscription(
             msg_type, name, sink.on_message, qos, raw=True, event_callbacks=events
         )
-        self._stats[name] = stats
-        self._skipped.pop(name, None)
         self.get_logger().info(f"recording {name} ({type_name}, {qos_text})")
-
-    # ------------------------------------------------------------------ writing
-    def _flush(self) -> None:
-        if self._closed or self._failure is not None:
-            return
-        try:
-            self._writer.flush_if_due()
-        except BagWriteError as exc:
-            self._on_write_error(exc)
-
-    def _on_write_error(self, exc: BagWriteError) -> None:
-        if self._failure is not None:
-            return
-        self._failure = exc
-        self._lost_buffered = max(
-            0, self._writer.message_count - self._writer.flushed_message_count
-        )
-        self.get_logger().error(f"recording stopped: {exc}. Further messages are counted as lost.")
-
-    def _store_run_info(self, topic: str, data: bytes) -> None:
-        self._run_info_written = True  # once: later predictions are in the topic itself
-        try:
-            msg = deserialize_message(data, get_message(PREDICTION_TYPE))
-            parameters, prediction = run_info_from_prediction(msg)
-            write_run_info(self._writer, parameters, prediction)
-        except BagWriteError as exc:
-            self._on_write_error(exc)
-        except (ParameterError, BagError) as exc:
-            self.get_logger().warning(f"run info from {topic} not stored: {exc}")
-        except Exception as exc:  # a message that does not deserialise
-            self.get_logger().warning(f"run info from {topic} not stored: {exc}")
-        else:
-            self.get_logger().info(f"run info stored from {topic}")
 
     # ------------------------------------------------------------------ close
     def summary(self) -> str:
-        received = self.received_count
-        written = self.written_count
-        lost = sum(s.lost for s in self._stats.values()) + self._lost_buffered
-        lines = [
-            f"bag {self._writer.path}: {written} of {received} received messages written, "
-            f"{lost} lost, on {len(self._stats)} topics"
-        ]
-        for s in self._stats.values():
-            lines.append(
-                f"  {s.name} ({s.type}): received {s.received}, written {s.written}, "
-                f"lost {s.lost} (sequence gaps {s.gaps}, middleware-reported "
-                f"{s.middleware_lost}, write failures {s.write_failed})"
-            )
-        if self._lost_buffered:
-            lines.append(
-                f"  {self._lost_buffered} messages written before the write error were still "
-                "buffered and are lost"
-            )
-        missing = sorted(self._explicit - set(self._stats))
-        if missing:
-            lines.append(f"  never seen: {', '.join(missing)}")
-        return "\n".join(lines)
+        return self._recording.summary(self._selection.explicit)
 
     def close(self) -> None:
         """Finish the bag (idempotent) and log the summary."""
-        if self._closed:
+        if self._recording.closed:
             return
-        self.get_logger().info(f"closing the bag {self._writer.path}")
+        self.get_logger().info(f"closing the bag {self.bag_path}")
         # Draining is bounded (1 s in all): launch sends SIGTERM 5 s after its SIGINT.
         deadline = time.monotonic() + DRAIN_TIME
         drained = sum(sink.drain(deadline) for sink in self._sinks)
-        self._closed = True
         if drained:
             self.get_logger().info(f"recorded {drained} message(s) still queued at shutdown")
-        state = "complete"
-        try:
-            self._writer.finish()
-        except BagError as exc:
-            state = "incomplete"
-            self.get_logger().error(f"closing the bag failed: {exc}")
-        if self._failure is not None:
-            state = "incomplete (write error; run `nutation-sim bag recover`)"
-        text = self.summary()
-        lost = sum(s.lost for s in self._stats.values()) + self._lost_buffered
-        log = self.get_logger().warning if lost or self._failure else self.get_logger().info
-        log(f"{text}\n  bag {state}")
+        self._recording.finish(self._selection.explicit)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -16,25 +16,27 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from nutation_sim.config.paramfile import load_parameters
-from nutation_sim.config.shipped import DEFAULT_BODY_MASS, installed_paths, shipped_config
 from nutation_sim.errors import ParameterError
 from nutation_sim.orchestration.processes import GraphSession, OrchestrationError
 
 if TYPE_CHECKING:
     from nutation_sim.suite.telemetry import SliderStates
 
+# numpy, the parameter files and the bag readers are imported where they are used:
+# the CLI imports this module for HOST_EXECUTABLES on every start.
+
 __all__ = [
     "COSIM_TOPICS",
+    "HOST_EXECUTABLES",
     "CosimSettings",
     "run_cosim",
     "summarize_bag",
 ]
 
-#: What the recorder keeps of a co-simulation (relative names).
+#: What the recorder keeps of a co-simulation (relative names); the launch file's too.
 COSIM_TOPICS = ("imu", "slider_state", "body_motion", "damper_wrench", "decay_prediction")
+#: Host name (``nutation-sim cosim --host``) -> the node executable that runs it.
+HOST_EXECUTABLES: dict[str, str] = {"builtin": "host", "basilisk": "basilisk_host"}
 
 
 @dataclass(frozen=True)
@@ -59,6 +61,9 @@ class CosimSettings:
 
 
 def _resolve(settings: CosimSettings) -> tuple[Path, float, Path]:
+    from nutation_sim.config.paramfile import load_parameters
+    from nutation_sim.config.shipped import DEFAULT_BODY_MASS, installed_paths, shipped_config
+
     lib = installed_paths()[1]
     params_file = settings.params_file or shipped_config()
     params, _, _ = load_parameters(params_file, ignore=("step", "duration", "wrench_timeout"))
@@ -171,6 +176,8 @@ def run_cosim(settings: CosimSettings) -> dict[str, Any]:
 def _momentum_drift(comparison: Any, slider: SliderStates) -> float | None:
     """max relative change of |H| about the system's centre of mass over the run,
     from the host's rates and the damper's slider state at the same stamps."""
+    import numpy as np
+
     from nutation_sim.core.cosim import system_angular_momentum
     from nutation_sim.core.effector import SliderConfig
 
@@ -204,6 +211,8 @@ def _momentum_drift(comparison: Any, slider: SliderStates) -> float | None:
 def summarize_bag(bag: Path | str) -> dict[str, Any]:
     """compare_bag on a co-simulation bag, plus the damper's counters, |y|max and the
     |H| drift; JSON-ready."""
+    import numpy as np
+
     from nutation_sim.report.comparison import compare_bag
     from nutation_sim.suite.telemetry import SLIDER_STATE_TYPE, read_slider_states
 

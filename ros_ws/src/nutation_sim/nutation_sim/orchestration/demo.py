@@ -7,8 +7,8 @@
    impulse at t = 1 s that starts the coning;
 3. runs to ``--duration`` seconds of simulation time, then stops the nodes with
    SIGINT (the recorder closes its bag cleanly);
-4. compares the bag with the analytic prediction (``nutation-sim compare``) and
-   writes the report, its JSON and the figures to ``--out``.
+4. compares the bag with the analytic prediction (as ``nutation-sim compare`` does)
+   and writes the report, its JSON and the figures to ``--out``.
 
     nutation-sim demo --out out/demo
 """
@@ -224,28 +224,38 @@ def _bias_text(bias_q: float | None, bias_r: float | None) -> str:
     return f", fitted gyro bias q {bias_q:+.2e}, r {bias_r:+.2e} rad/s"
 
 
-def _report(out: Path, bag: Path, seen: dict[str, Any], gyro_noise_density: float) -> int:
-    """``compare`` on the bag (report, figures, JSON), the same fit on the noisy
-    gyro, and the online estimator's last word; the CLI's exit code."""
-    from nutation_sim.cli.main import main as cli_main
+def _compare(bag: Path, report: Path, figures_dir: Path, json_out: Path) -> None:
+    """What ``nutation-sim compare BAG --plot DIR --report FILE --json-out FILE`` writes
+    and prints: the figures, the Markdown report, the JSON object and the text table."""
+    from nutation_sim.report.comparison import compare_bag
+    from nutation_sim.report.markdown import format_comparison, write_markdown
+    from nutation_sim.report.plots import plot_comparison
+
+    comparison = compare_bag(bag)
+    figures = plot_comparison(comparison, figures_dir)
+    write_markdown(comparison, report, figures)
+    summary = comparison.to_dict()
+    summary["figures"] = [str(f) for f in figures]
+    summary["report"] = str(report)
+    json_out.parent.mkdir(parents=True, exist_ok=True)
+    json_out.write_text(json.dumps(summary, allow_nan=False) + "\n", encoding="utf-8")
+    print(format_comparison(comparison))
+    for fig in figures:
+        print(f"figure       {fig}")
+    print(f"report       {report}")
+
+
+def _report(out: Path, bag: Path, seen: dict[str, Any], gyro_noise_density: float) -> None:
+    """The comparison of the bag (report, figures, JSON), the same fit on the noisy
+    gyro, and the online estimator's last word.
+
+    Raises:
+        NutationSimError: the bag cannot be read or its decay cannot be fitted.
+    """
     from nutation_sim.report.comparison import compare_bag
 
     report = out / "report.md"
-    figures, json_out = out / "figures", out / "comparison.json"
-    code = cli_main(
-        [
-            "compare",
-            str(bag),
-            "--plot",
-            str(figures),
-            "--report",
-            str(report),
-            "--json-out",
-            str(json_out),
-        ]
-    )
-    if code != 0:
-        return code
+    _compare(bag, report, out / "figures", out / "comparison.json")
     (out / "online_estimate.json").write_text(json.dumps(seen, indent=2))
     # The same fit on the noisy gyro (/imu): what a real sensor would give.
     imu = compare_bag(bag, topic="/imu")
@@ -269,14 +279,17 @@ def _report(out: Path, bag: Path, seen: dict[str, Any], gyro_noise_density: floa
     for fig in sorted((out / "figures").glob("*.png")):
         print(f"figure:  {fig}")
     print(f"logs:    {out}/*.log")
-    return 0
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the demo with the options of ``nutation-sim demo``
-    (:mod:`nutation_sim.cli.demo`); the exit code (0 when the suite ran and the
-    report was written). Raises NutationSimError on a bad
-    option or a failed run."""
+    """Run the demo with the options of ``nutation-sim demo`` (:mod:`nutation_sim.cli.demo`).
+
+    Returns:
+        0: the suite ran and the report was written.
+
+    Raises:
+        NutationSimError: a bad option, a failed run or a bag that cannot be compared.
+    """
     _check_arguments(args)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if "ROS_DOMAIN_ID" not in os.environ:
@@ -305,4 +318,5 @@ def run(args: argparse.Namespace) -> int:
     start = time.monotonic()
     seen = run_suite(settings)
     print(f"demo: suite ran in {time.monotonic() - start:.1f} s wall; bag {settings.bag}")
-    return _report(out, settings.bag, seen, args.gyro_noise_density)
+    _report(out, settings.bag, seen, args.gyro_noise_density)
+    return 0

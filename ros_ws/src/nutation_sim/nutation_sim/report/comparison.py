@@ -44,6 +44,7 @@ from nutation_sim.core.attitude import angle_between
 from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.models import angular_momentum_body
 from nutation_sim.core.params import DamperParameters
+from nutation_sim.core.serialise import finite_or_none
 from nutation_sim.core.telemetry import Telemetry
 from nutation_sim.errors import EstimationError, ParameterError
 from nutation_sim.estimation import DecayFit, fit_decay
@@ -214,18 +215,8 @@ class Comparison:
             "relative_error": self.relative_error,
             "within_interval": self.within_interval,
         }
-        cleaned: dict[str, Any] = _finite_or_none(out)
+        cleaned: dict[str, Any] = finite_or_none(out)
         return cleaned
-
-
-def _finite_or_none(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite_or_none(v) for v in value]
-    return value
 
 
 # ---------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from nutation_sim.report.comparison import Comparison
+from nutation_sim.report.geometry import plane_basis
 
 __all__ = ["plane_basis", "plot_comparison", "plot_rates", "plot_slider", "plot_spin_axis"]
 
@@ -111,16 +112,6 @@ def plot_slider(c: Comparison, path: Path) -> Path | None:
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     return _save(fig, path)
-
-
-def plane_basis(axis0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors spanning the plane normal to ``axis0``, inertial Y- and Z-like."""
-    e = axis0 / np.linalg.norm(axis0)
-    ref = np.array([0.0, 1.0, 0.0]) if abs(e[1]) < 0.9 else np.array([0.0, 0.0, 1.0])
-    u = ref - (ref @ e) * e
-    u /= np.linalg.norm(u)
-    v = np.cross(e, u)
-    return u, v
 
 
 def plot_spin_axis(c: Comparison, path: Path) -> Path:

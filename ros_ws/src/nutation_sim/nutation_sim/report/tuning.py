@@ -23,15 +23,15 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize
 
 from nutation_sim.core.analytic import (
     LN10,
-    characteristic_roots,
-    damping_time_grid,
+    DynamicGroups,
+    damping_times,
     dynamic_groups,
+    linear_roots,
     paper_not_applicable,
-    state_matrices,
+    state_matrix,
 )
 from nutation_sim.core.params import DamperParameters
 from nutation_sim.errors import ParameterError
@@ -41,9 +41,12 @@ __all__ = [
     "OBJECTIVES",
     "TuneResult",
     "slowest_time_grid",
+    "slowest_times",
     "tune",
     "y_max_approx_grid",
+    "y_max_linear",
     "y_max_linear_grid",
+    "y_max_paper",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -52,6 +55,21 @@ OBJECTIVES = ("slowest", "nutation")
 _POINTS_PER_PERIOD = 64
 _BLOCK = 256
 _MAX_BLOCKS = 400
+
+
+def slowest_times(groups: DynamicGroups) -> FloatArray:
+    """ln(10) / (the smallest |Re s| of all four roots) [s]; inf if any root does not decay.
+
+    The time by which every mode, whatever it is called, has decayed to 10 %. Where
+    the slider and nutation modes are strongly coupled (near the optimum, at large
+    mu) the root nearest i Omega need not be the slowest one, and a t_hat from it
+    would promise a faster decay of q and r than the system delivers.
+    """
+    roots = linear_roots(groups)
+    slowest = np.min(-roots.real, axis=-1)
+    with np.errstate(divide="ignore"):
+        out: FloatArray = np.where(slowest > 0.0, LN10 / slowest, np.inf)
+    return out
 
 
 def slowest_time_grid(
@@ -64,32 +82,30 @@ def slowest_time_grid(
     model: str = "paper",
     iz_ratio: float = 1.0,
 ) -> FloatArray:
-    """ln(10) / (the smallest |Re s| of all four roots) [s]; inf if any root does not decay.
-
-    The time by which every mode, whatever it is called, has decayed to 10 %. Where
-    the slider and nutation modes are strongly coupled (near the optimum, at large
-    mu) the root nearest i Omega need not be the slowest one, and a t_hat from it
-    would promise a faster decay of q and r than the system delivers.
-    """
-    if model == "paper":
-        roots = characteristic_roots(
-            spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio
-        )
-    else:
-        A = state_matrices(
+    """:func:`slowest_times` of the groups given one by one (broadcast together) [s]."""
+    return slowest_times(
+        DynamicGroups.of(
             spin_rate,
             inertia_ratio,
             mass_ratio,
             frequency_ratio,
             damping_ratio,
-            model=model,
             iz_ratio=iz_ratio,
+            model=model,
         )
-        roots = np.asarray(np.linalg.eigvals(A), dtype=np.complex128)
-    slowest = np.min(-roots.real, axis=-1)
-    with np.errstate(divide="ignore"):
-        out: FloatArray = np.where(slowest > 0.0, LN10 / slowest, np.inf)
-    return out
+    )
+
+
+def y_max_paper(groups: DynamicGroups, initial_r: float) -> FloatArray:
+    """The paper's y_max ~ r0 a (p + Omega)/(2 lambda omega_n Omega) [m] over the
+    groups' broadcast shape (a = ``groups.slider_offset``); inf where lambda Omega <= 0."""
+    p, sigma, _, f, lam, _ = groups.broadcast()
+    omega = p * (sigma - 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out: FloatArray = (
+            abs(initial_r) * groups.slider_offset * (p + omega) / (2.0 * lam * f * p * omega)
+        )
+    return np.where(lam * omega > 0, out, np.inf)
 
 
 def y_max_approx_grid(
@@ -101,17 +117,32 @@ def y_max_approx_grid(
     slider_offset: float,
     initial_r: float,
 ) -> FloatArray:
-    """The paper's y_max ~ r0 a (p + Omega)/(2 lambda omega_n Omega) [m], broadcast."""
-    p, sigma, f, lam = np.broadcast_arrays(
-        *(
-            np.asarray(v, dtype=float)
-            for v in (spin_rate, inertia_ratio, frequency_ratio, damping_ratio)
-        )
+    """:func:`y_max_paper` of the groups given one by one (broadcast together) [m]."""
+    groups = DynamicGroups.of(
+        spin_rate, inertia_ratio, 0.0, frequency_ratio, damping_ratio, slider_offset=slider_offset
     )
-    omega = p * (sigma - 1.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out: FloatArray = abs(initial_r) * slider_offset * (p + omega) / (2.0 * lam * f * p * omega)
-    return np.where(lam * omega > 0, out, np.inf)
+    return y_max_paper(groups, initial_r)
+
+
+def y_max_linear(groups: DynamicGroups, initial_r: float, *, chunk: int = 2048) -> FloatArray:
+    """max_t |y(t)| [m] of the exact linear response to r(0) = r0, over the groups'
+    broadcast shape (a = ``groups.slider_offset``).
+
+    inf where a root does not decay (the slider then runs to its stop). Each point's
+    response is sampled until a bound on the remaining response (sum of |residue|
+    exp(Re s t)) falls below the maximum found; ``chunk`` points are evaluated at once.
+    """
+    arrays = groups.broadcast()
+    shape = arrays[0].shape
+    flat = [a.reshape(-1) for a in arrays]
+    out = np.empty(flat[0].size)
+    for lo in range(0, out.size, chunk):
+        hi = min(lo + chunk, out.size)
+        p, sigma, mu, f, lam, kappa = (a[lo:hi] for a in flat)
+        part = DynamicGroups(p, sigma, mu, f, lam, kappa, groups.model, groups.slider_offset)
+        out[lo:hi] = _y_max_chunk(part, abs(initial_r))
+    result: FloatArray = out.reshape(shape)
+    return result
 
 
 def y_max_linear_grid(
@@ -127,49 +158,26 @@ def y_max_linear_grid(
     iz_ratio: float = 1.0,
     chunk: int = 2048,
 ) -> FloatArray:
-    """max_t |y(t)| [m] of the exact linear response to r(0) = r0, broadcast over groups.
-
-    inf where a root does not decay (the slider then runs to its stop). Each point's
-    response is sampled until a bound on the remaining response (sum of |residue|
-    exp(Re s t)) falls below the maximum found.
-    """
-    arrays = np.broadcast_arrays(
-        *(
-            np.asarray(v, dtype=float)
-            for v in (spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio)
-        )
+    """:func:`y_max_linear` of the groups given one by one (broadcast together) [m]."""
+    groups = DynamicGroups.of(
+        spin_rate,
+        inertia_ratio,
+        mass_ratio,
+        frequency_ratio,
+        damping_ratio,
+        iz_ratio=iz_ratio,
+        model=model,
+        slider_offset=slider_offset,
     )
-    shape = arrays[0].shape
-    flat = [a.reshape(-1) for a in arrays]
-    out = np.empty(flat[0].size)
-    for lo in range(0, out.size, chunk):
-        hi = min(lo + chunk, out.size)
-        out[lo:hi] = _y_max_chunk(
-            *(a[lo:hi] for a in flat),
-            a=slider_offset,
-            r0=abs(initial_r),
-            model=model,
-            iz_ratio=iz_ratio,
-        )
-    result: FloatArray = out.reshape(shape)
-    return result
+    return y_max_linear(groups, initial_r, chunk=chunk)
 
 
-def _y_max_chunk(
-    p: FloatArray,
-    sigma: FloatArray,
-    mu: FloatArray,
-    f: FloatArray,
-    lam: FloatArray,
-    *,
-    a: float,
-    r0: float,
-    model: str,
-    iz_ratio: float,
-) -> FloatArray:
-    A = state_matrices(p, sigma, mu, f, lam, model=model, iz_ratio=iz_ratio)
+def _y_max_chunk(groups: DynamicGroups, r0: float) -> FloatArray:
+    """:func:`y_max_linear` for groups of 1-D arrays, r0 >= 0 [rad/s]."""
+    A = state_matrix(groups)
+    a = groups.slider_offset
     values, vectors = np.linalg.eig(A)
-    n = p.size
+    n = A.shape[0]
     result = np.full(n, np.inf)
     stable = np.all(values.real < 0.0, axis=1)
     x0 = np.zeros((n, 4, 1), dtype=complex)
@@ -347,42 +355,29 @@ class _DesignSpace:
         bounds: tuple[tuple[float, float], tuple[float, float]],
         limit: float,
     ) -> None:
-        g = dynamic_groups(base, model)
-        self.p, self.sigma, self.mu = g.spin_rate, g.inertia_ratio, g.mass_ratio
-        self.kappa, self.offset = g.iz_ratio, g.slider_offset
+        self.groups = dynamic_groups(base, model)
+        self.p = float(self.groups.spin_rate)
         self.model, self.r0 = model, abs(float(initial_r))
         self.amplitude, self.objective = amplitude, objective
         self.bounds, self.limit = bounds, limit
 
+    def at(self, f: ArrayLike, lam: ArrayLike) -> DynamicGroups:
+        """The base design's groups with omega_n/p = ``f`` and lambda = ``lam``."""
+        return self.groups.replace(frequency_ratio=f, damping_ratio=lam)
+
     def t_hat_of(self, f: ArrayLike, lam: ArrayLike) -> FloatArray:
-        return damping_time_grid(
-            self.p, self.sigma, self.mu, f, lam, model=self.model, iz_ratio=self.kappa
-        )
+        return damping_times(self.at(f, lam))
 
     def slowest_of(self, f: ArrayLike, lam: ArrayLike) -> FloatArray:
-        return slowest_time_grid(
-            self.p, self.sigma, self.mu, f, lam, model=self.model, iz_ratio=self.kappa
-        )
+        return slowest_times(self.at(f, lam))
 
     def objective_of(self, f: ArrayLike, lam: ArrayLike) -> FloatArray:
         return self.slowest_of(f, lam) if self.objective == "slowest" else self.t_hat_of(f, lam)
 
     def y_max_of(self, f: ArrayLike, lam: ArrayLike) -> FloatArray:
         if self.amplitude == "approx":
-            return y_max_approx_grid(
-                self.p, self.sigma, f, lam, slider_offset=self.offset, initial_r=self.r0
-            )
-        return y_max_linear_grid(
-            self.p,
-            self.sigma,
-            self.mu,
-            f,
-            lam,
-            slider_offset=self.offset,
-            initial_r=self.r0,
-            model=self.model,
-            iz_ratio=self.kappa,
-        )
+            return y_max_paper(self.at(f, lam), self.r0)
+        return y_max_linear(self.at(f, lam), self.r0)
 
     def point(self, f: float, lam: float) -> TunePoint:
         return TunePoint(
@@ -450,6 +445,8 @@ class _DesignSpace:
         def slack(z: np.ndarray) -> float:
             value = float(self.y_max_of(math.exp(z[0]), math.exp(z[1])))
             return (limit - value) / limit if math.isfinite(value) else -1e6
+
+        from scipy.optimize import minimize
 
         log_bounds = [(math.log(lo), math.log(hi)) for lo, hi in self.bounds]
         try:

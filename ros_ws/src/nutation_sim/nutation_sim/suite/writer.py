@@ -41,6 +41,7 @@ from nutation_sim.core.analytic import Prediction
 from nutation_sim.core.gyro import GyroSpec, ImuStream, origin_acceleration
 from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.params import MODEL_IDS, DamperParameters
+from nutation_sim.core.serialise import finite_or_none
 from nutation_sim.core.telemetry import Telemetry
 from nutation_sim.suite.msgfill import (
     fill_damper_state,
@@ -429,7 +430,7 @@ class SuiteBagWriter:
         write_run_info(
             self.writer,
             parameters=run_parameters(params, model, initial),
-            prediction=_json_safe(prediction.to_dict()),
+            prediction=finite_or_none(prediction.to_dict()),
         )
         self._write("decay_prediction", self.messages.prediction(0, prediction, self.frame_id), 0)
 
@@ -517,17 +518,6 @@ class SuiteBagWriter:
 
     def set_custom_data(self, key: str, value: str) -> None:
         self.writer.set_custom_data(key, value)
-
-
-def _json_safe(value: Any) -> Any:
-    """NaN and infinities -> None (run info refuses them), recursively."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def write_trajectory_bag(

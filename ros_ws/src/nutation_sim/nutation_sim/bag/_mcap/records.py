@@ -581,8 +581,8 @@ def decode_chunk_records(
 
     Schema and Channel records met on the way are added to ``schemas`` and
     ``channels`` unless an id is already known. This is the hot loop of reading:
-    it walks the frames itself, as :func:`iter_frames` does, because a generator
-    per record costs a few per cent of the read throughput.
+    it walks the frames itself, as :func:`iter_frames` does, to save a generator
+    step per record.
     """
     out: list[Message] = []
     append = out.append

@@ -1,33 +1,13 @@
-"""Time integration of the damper models, with end stops, impulses and torques.
+"""The stepping simulator a node drives: one model, end stops, impulses and torques.
 
-:class:`Simulator` is the stepping object a ROS node drives (``advance`` to each
-publish time, :meth:`Simulator.derived` for the state's energy, momentum and spin
-axis); :func:`simulate` runs a whole scenario offline into a columnar
-:class:`~nutation_sim.core.telemetry.Telemetry`.
-
-Integrator: an embedded Dormand-Prince 5(4) pair (the coefficients of scipy's
-RK45, with its quartic dense output for event location) written on plain Python
-floats, with an adaptive step that persists across ``advance`` calls: the step is
-only clipped to land exactly on ``t_end`` and the derivative is re-evaluated only
-after a discontinuity (torque change, impulse, impact). Measured on the spin-table
-case (rtol 1e-9, atol 1e-12), ``advance`` to every millisecond (1 kHz output, so
-each call is one 7-stage step of at most 1 ms), one core of the development
-machine, Python 3.11:
-
-* this integrator: about 34 000 calls/s for "paper" and 29 000 for "coupled" on
-  an idle core (15 000 / 13 000 with the machine's two cores loaded by other jobs);
-* a persistent ``scipy.integrate.RK45`` object stepped by hand, its ``t_bound``
-  moved for each call, same plain-float kernel wrapped in an array: about 27 000
-  calls/s idle (14 000 loaded), and it has no event location;
-* ``scipy.integrate.solve_ivp`` created for every 1 ms call: about 11 000 calls/s
-  idle (6 000 loaded).
-
-so the plain-float integrator was kept: it is the fastest of the three and finds
-end-stop crossings on its own dense output. ``benchmarks/bench_integrator.py``
-measures the three in one run (ratios, since the machines are noisy). (For long
-offline runs at very tight tolerances an 8th-order method takes fewer steps:
-800 s of the coupled model at rtol 1e-10 took 14 s here against 5 s with scipy's
-DOP853.)
+:class:`Simulator` integrates from an initial state to any later time on demand
+(``advance`` to each publish time, :meth:`Simulator.derived` for the state's energy,
+momentum and spin axis). The step is the plain-float Dormand-Prince pair of
+:mod:`~nutation_sim.core.integrator.stepper`; it adapts and persists across
+``advance`` calls, is only clipped to land exactly on ``t_end``, and the derivative
+is re-evaluated only after a discontinuity (torque change, impulse, impact).
+``benchmarks/bench_integrator.py`` compares it with scipy's ``RK45`` and
+``solve_ivp`` on the same kernel.
 
 End stops (|y| = L): crossings are located on the dense output (Brent), the slider's
 rail velocity is reversed with the coefficient of restitution through the model's
@@ -47,16 +27,35 @@ non-finite state is ever returned.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
+from numpy.typing import ArrayLike
 
-from nutation_sim.core.attitude import IDENTITY, normalise
 from nutation_sim.core.gyro import origin_acceleration as gyro_origin_acceleration
+from nutation_sim.core.integrator.state import (
+    CONTACT_LOWER,
+    CONTACT_NONE,
+    CONTACT_UPPER,
+    STATUS_DIVERGED,
+    STATUS_END_STOP,
+    STATUS_INPUT_REJECTED,
+    STATUS_PINNED,
+    STATUS_TORQUE_ACTIVE,
+    Derived,
+    InitialState,
+    SimState,
+    Vector3,
+)
+from nutation_sim.core.integrator.stepper import (
+    MIN_FACTOR,
+    autonomous_step,
+    dense_output,
+    grow_factor,
+    root_finder,
+    shrink_factor,
+)
 from nutation_sim.core.models import (
     Derivative,
     ModelConstants,
@@ -68,156 +67,11 @@ from nutation_sim.core.models import (
     rail_impulse_response,
 )
 from nutation_sim.core.params import DamperParameters, Model
-from nutation_sim.core.telemetry import Telemetry
 from nutation_sim.errors import IntegrationError, ParameterError
 
-__all__ = [
-    "CONTACT_LOWER",
-    "CONTACT_NONE",
-    "CONTACT_UPPER",
-    "STATUS_DIVERGED",
-    "STATUS_END_STOP",
-    "STATUS_INPUT_REJECTED",
-    "STATUS_OK",
-    "STATUS_PINNED",
-    "STATUS_TORQUE_ACTIVE",
-    "Derived",
-    "InitialState",
-    "SimState",
-    "Simulator",
-    "simulate",
-]
+__all__ = ["OnFailure", "Simulator"]
 
-# Mirrors nutation_msgs/DamperState.
-CONTACT_NONE = 0
-CONTACT_LOWER = 1
-CONTACT_UPPER = 2
-STATUS_OK = 0
-STATUS_END_STOP = 1
-STATUS_PINNED = 2
-STATUS_DIVERGED = 4
-STATUS_INPUT_REJECTED = 8
-STATUS_TORQUE_ACTIVE = 16
-
-FloatArray = NDArray[np.float64]
-Vector3 = tuple[float, float, float]
-Quaternion = tuple[float, float, float, float]
 OnFailure = Literal["raise", "flag"]
-
-# Dormand-Prince 5(4), as in scipy.integrate.RK45.
-_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0)
-_A = (
-    (),
-    (1 / 5,),
-    (3 / 40, 9 / 40),
-    (44 / 45, -56 / 15, 32 / 9),
-    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
-    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
-)
-_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
-_E = (-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40)
-_P = np.array(
-    [
-        [1, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
-        [0, 0, 0, 0],
-        [0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
-        [0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
-        [0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
-        [0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
-        [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
-    ]
-)
-_SAFETY = 0.9
-_MIN_FACTOR = 0.2
-_MAX_FACTOR = 10.0
-
-
-@dataclass(frozen=True)
-class InitialState:
-    """Initial conditions; rates in rad/s, slider in m and m/s.
-
-    Attributes:
-        q, r: transverse body rates [rad/s].
-        y, y_dot: slider displacement [m] and velocity [m/s].
-        p: spin rate [rad/s]; None means the parameters' ``spin_rate``.
-        attitude: body->inertial quaternion (x, y, z, w) [1]; identity by default.
-    """
-
-    q: float = 0.0
-    r: float = 0.0
-    y: float = 0.0
-    y_dot: float = 0.0
-    p: float | None = None
-    attitude: tuple[float, float, float, float] = IDENTITY
-
-    def __post_init__(self) -> None:
-        for name in ("q", "r", "y", "y_dot", "p"):
-            value = getattr(self, name)
-            if value is None and name == "p":
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-                raise ParameterError(f"initial.{name} must be a number, got {value!r}")
-            if not math.isfinite(float(value)):
-                raise ParameterError(f"initial.{name} must be finite, got {value!r}")
-            object.__setattr__(self, name, float(value))
-        quat = normalise(self.attitude)
-        object.__setattr__(self, "attitude", tuple(float(c) for c in quat))
-
-    def as_vector(self, spin_rate: float) -> list[float]:
-        """The 9-component state [p, q, r, y, y_dot, qx, qy, qz, qw]."""
-        p = spin_rate if self.p is None else self.p
-        return [p, self.q, self.r, self.y, self.y_dot, *self.attitude]
-
-
-@dataclass(frozen=True)
-class SimState:
-    """Snapshot of the simulation, mirroring nutation_msgs/DamperState.
-
-    Attributes:
-        t: simulation time [s]; p, q, r: body rates [rad/s]; y [m], y_dot [m/s];
-        quaternion: body->inertial (x, y, z, w) [1]; contact: CONTACT_*;
-        contact_count: end-stop impacts since start or reset; status: STATUS_* bits.
-    """
-
-    t: float
-    p: float
-    q: float
-    r: float
-    y: float
-    y_dot: float
-    quaternion: Quaternion
-    contact: int
-    contact_count: int
-    status: int
-
-    @property
-    def rates(self) -> Vector3:
-        """(p, q, r) [rad/s]."""
-        return (self.p, self.q, self.r)
-
-    def as_array(self) -> FloatArray:
-        """[p, q, r, y, y_dot, qx, qy, qz, qw]."""
-        return np.array([self.p, self.q, self.r, self.y, self.y_dot, *self.quaternion])
-
-
-@dataclass(frozen=True)
-class Derived:
-    """Quantities derived from one state (DamperState's fields beyond the state).
-
-    Attributes:
-        energy: T + V [J]; angular_momentum: |H| [N m s]; angular_momentum_body: H
-        in body axes [N m s]; nutation_angle: body x to H [rad]; spin_axis: body x
-        in the inertial frame [1]; spin_axis_offset: angle from body x at t = 0
-        [rad]; external_torque: torque being applied, body axes [N m].
-    """
-
-    energy: float
-    angular_momentum: float
-    angular_momentum_body: Vector3
-    nutation_angle: float
-    spin_axis: Vector3
-    spin_axis_offset: float
-    external_torque: Vector3
 
 
 def _check_vector(name: str, value: ArrayLike, limit: float, unit: str) -> Vector3:
@@ -312,6 +166,7 @@ class Simulator:
         self.pin_time = float(pin_time)
         self.on_failure: OnFailure = on_failure
         self.max_step = float(max_step)
+        self._brentq = root_finder()
         h_scale = params.inertia_spin * params.spin_rate
         self.max_torque = 1000.0 * h_scale if max_torque is None else float(max_torque)
         self.max_impulse = 100.0 * h_scale if max_impulse is None else float(max_impulse)
@@ -330,7 +185,7 @@ class Simulator:
         self._t = 0.0
         self._x: list[float] = self.initial.as_vector(self.params.spin_rate)
         self._torque: Vector3 = (0.0, 0.0, 0.0)
-        self._f: Derivative | None = None
+        self._f: Sequence[float] | None = None
         self._h = self._initial_step()
         self._pinned = 0  # 0 free, +1 upper stop, -1 lower stop
         self._contact_count = 0
@@ -391,8 +246,8 @@ class Simulator:
         """Energy, angular momentum, nutation angle and spin axis of the current state."""
         x = self._x
         h = _momentum(x, self.constants)
-        # Plain floats on this per-message path: numpy's cross on 3-vectors costs
-        # ~20 us a call, more than an integration step.
+        # Plain floats on this per-message path: numpy's per-call overhead on
+        # 3-vectors exceeds the cost of an integration step.
         spin_axis = _body_x_inertial(x[5], x[6], x[7], x[8])
         return Derived(
             energy=_energy(x, self.constants),
@@ -520,67 +375,6 @@ class Simulator:
         nx, ny, nz = self._torque
         return self._kernel(x, self.constants, nx, ny, nz)[4]
 
-    def _step(
-        self, x: list[float], f0: Derivative, h: float
-    ) -> tuple[list[float], Derivative, list[Derivative], float]:
-        """One Dormand-Prince step; returns (x_new, f_new, stages, error norm)."""
-        # Unrolled on purpose: list comprehensions over zip() are about three times
-        # faster than generic loops over the Butcher tableau in CPython.
-        deriv = self._deriv
-        k1 = f0
-        a = _A
-        c21 = h * a[1][0]
-        k2 = deriv([xj + c21 * d1 for xj, d1 in zip(x, k1, strict=True)])
-        c31, c32 = h * a[2][0], h * a[2][1]
-        k3 = deriv([xj + c31 * d1 + c32 * d2 for xj, d1, d2 in zip(x, k1, k2, strict=True)])
-        c41, c42, c43 = h * a[3][0], h * a[3][1], h * a[3][2]
-        k4 = deriv(
-            [
-                xj + c41 * d1 + c42 * d2 + c43 * d3
-                for xj, d1, d2, d3 in zip(x, k1, k2, k3, strict=True)
-            ]
-        )
-        c51, c52, c53, c54 = (h * v for v in a[4])
-        k5 = deriv(
-            [
-                xj + c51 * d1 + c52 * d2 + c53 * d3 + c54 * d4
-                for xj, d1, d2, d3, d4 in zip(x, k1, k2, k3, k4, strict=True)
-            ]
-        )
-        c61, c62, c63, c64, c65 = (h * v for v in a[5])
-        k6 = deriv(
-            [
-                xj + c61 * d1 + c62 * d2 + c63 * d3 + c64 * d4 + c65 * d5
-                for xj, d1, d2, d3, d4, d5 in zip(x, k1, k2, k3, k4, k5, strict=True)
-            ]
-        )
-        b1, _, b3, b4, b5, b6 = (h * v for v in _B)
-        x_new = [
-            xj + b1 * d1 + b3 * d3 + b4 * d4 + b5 * d5 + b6 * d6
-            for xj, d1, d3, d4, d5, d6 in zip(x, k1, k3, k4, k5, k6, strict=True)
-        ]
-        k7 = deriv(x_new)
-        e1, _, e3, e4, e5, e6, e7 = (h * v for v in _E)
-        rtol, atol = self.rtol, self.atol
-        total = 0.0
-        for xj, xn, d1, d3, d4, d5, d6, d7 in zip(x, x_new, k1, k3, k4, k5, k6, k7, strict=True):
-            err = e1 * d1 + e3 * d3 + e4 * d4 + e5 * d5 + e6 * d6 + e7 * d7
-            scale = atol + rtol * max(abs(xj), abs(xn))
-            total += (err / scale) ** 2
-        return x_new, k7, [k1, k2, k3, k4, k5, k6, k7], math.sqrt(total / len(x))
-
-    def _dense(
-        self, x: Sequence[float], ks: list[Derivative], h: float
-    ) -> Callable[[float], list[float]]:
-        Q = np.asarray(ks).T @ _P  # (n, 4)
-        x_arr = np.asarray(x)
-
-        def at(theta: float) -> list[float]:
-            powers = np.array([theta, theta**2, theta**3, theta**4])
-            return list(x_arr + h * (Q @ powers))
-
-        return at
-
     def _integrate_to(self, t_end: float) -> None:
         travel = self.constants.travel
         rejections = 0
@@ -595,10 +389,12 @@ class Simulator:
             last = h >= remaining * (1.0 - 1e-12)
             if last:
                 h = remaining
-            x_new, f_new, ks, err = self._step(self._x, self._f, h)
+            x_new, f_new, ks, err = autonomous_step(
+                self._deriv, self._x, self._f, h, self.rtol, self.atol
+            )
             finite = math.isfinite(err) and all(math.isfinite(v) for v in x_new)
             if not finite or err > 1.0:
-                factor = _MIN_FACTOR if not finite else max(_MIN_FACTOR, _SAFETY * err**-0.2)
+                factor = MIN_FACTOR if not finite else shrink_factor(err)
                 self._h = h * factor
                 rejections += 1
                 if self._h < 1e-14 * max(1.0, abs(self._t)) or rejections > 200:
@@ -609,7 +405,7 @@ class Simulator:
                     )
                 continue
             rejections = 0
-            factor = _MAX_FACTOR if err == 0.0 else min(_MAX_FACTOR, _SAFETY * err**-0.2)
+            factor = grow_factor(err)
             # A step clipped to land on t_end says nothing about the natural step.
             if not last or h >= self._h:
                 self._h = min(h * factor, self.max_step)
@@ -625,7 +421,7 @@ class Simulator:
                 continue
             self._accept(t_new, x_new, f_new)
 
-    def _accept(self, t_new: float, x_new: list[float], f_new: Derivative) -> None:
+    def _accept(self, t_new: float, x_new: list[float], f_new: Sequence[float]) -> None:
         # Project the quaternion back to unit norm: the drift is at the tolerance
         # level and rotation formulas assume a unit quaternion.
         norm = math.sqrt(x_new[5] ** 2 + x_new[6] ** 2 + x_new[7] ** 2 + x_new[8] ** 2)
@@ -638,9 +434,9 @@ class Simulator:
         self._f = f_new
         self._steps += 1
 
-    def _impact_within(self, ks: list[Derivative], h: float) -> None:
+    def _impact_within(self, ks: list[Sequence[float]], h: float) -> None:
         """The step crossed a stop: move to the crossing and apply the impact."""
-        at = self._dense(self._x, ks, h)
+        at = dense_output(self._x, ks, h)
         travel = self.constants.travel
         side = 1 if at(1.0)[3] > 0 else -1
 
@@ -648,7 +444,7 @@ class Simulator:
             return side * at(theta)[3] - travel
 
         theta = (
-            brentq(gap, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+            self._brentq(gap, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps)
             if gap(0.0) < 0.0
             else 0.0
         )
@@ -714,16 +510,16 @@ class Simulator:
             self._f = None
 
     def _release_within(
-        self, ks: list[Derivative], h: float, t_new: float, x_new: list[float]
+        self, ks: list[Sequence[float]], h: float, t_new: float, x_new: list[float]
     ) -> None:
         """The contact force changed sign during a pinned step: release there."""
-        at = self._dense(self._x, ks, h)
+        at = dense_output(self._x, ks, h)
         side = self._pinned
 
         def push(theta: float) -> float:
             return side * self._free_slider_accel(at(theta))
 
-        theta = 0.0 if push(0.0) <= 0.0 else float(brentq(push, 0.0, 1.0, xtol=1e-14))
+        theta = 0.0 if push(0.0) <= 0.0 else float(self._brentq(push, 0.0, 1.0, xtol=1e-14))
         x_rel = at(theta)
         x_rel[3] = side * self.constants.travel
         x_rel[4] = 0.0
@@ -731,119 +527,3 @@ class Simulator:
         self._accept(t_rel, x_rel, self._deriv(x_rel))
         self._pinned = 0
         self._f = None
-
-
-# ---------------------------------------------------------------------------------
-# Batch simulation
-
-
-TorqueInput = None | ArrayLike | Callable[[float], ArrayLike]
-
-
-def simulate(
-    params: DamperParameters,
-    model: str = "paper",
-    initial: InitialState | None = None,
-    duration: float = 10.0,
-    rate: float = 100.0,
-    impulses: Sequence[tuple[float, ArrayLike]] = (),
-    torque: TorqueInput = None,
-    **options: object,
-) -> Telemetry:
-    """Run a scenario and sample it at ``rate`` [Hz] from 0 to ``duration`` [s].
-
-    Returns every column of :class:`~nutation_sim.core.telemetry.Telemetry`
-    (``external_torque``: the torque held over the interval ending at each sample),
-    with ``model`` and ``parameters`` set.
-
-    Args:
-        params, model, initial: as for :class:`Simulator`.
-        duration: simulated time [s]; rate: samples per second [Hz].
-        impulses: (time [s], angular impulse in body axes [N m s]) pairs; an
-            impulse at a sample time is applied before that sample is recorded.
-        torque: None, a constant body torque [N m], or a function of t [s]
-            returning one, sampled at the start of each output interval.
-        options: keyword options of :class:`Simulator` (rtol, atol, restitution...).
-    """
-    if not (math.isfinite(duration) and duration >= 0.0):
-        raise ParameterError(f"duration must be finite and >= 0 s, got {duration!r}")
-    if not (math.isfinite(rate) and rate > 0.0):
-        raise ParameterError(f"rate must be finite and positive [Hz], got {rate!r}")
-    n = math.floor(duration * rate + 1e-9) + 1
-    if n > 50_000_000:
-        raise ParameterError(f"{n} samples requested: lower the rate or the duration")
-    sim = Simulator(params, model, initial, **options)  # type: ignore[arg-type]
-    events = sorted(((float(t), v) for t, v in impulses), key=lambda e: e[0])
-    for t_imp, _ in events:
-        if not (math.isfinite(t_imp) and 0.0 <= t_imp <= duration):
-            raise ParameterError(f"impulse time {t_imp!r} s is outside [0, {duration!r}]")
-    times = np.arange(n) / rate
-    samples = _Samples(n)
-    pending = 0
-
-    def torque_at(t: float) -> ArrayLike:
-        if torque is None:
-            return (0.0, 0.0, 0.0)
-        if callable(torque):
-            return torque(t)
-        return torque
-
-    current_torque: ArrayLike = torque_at(0.0)
-    for i, t_i in enumerate(times):
-        while pending < len(events) and events[pending][0] <= t_i:
-            sim.advance(events[pending][0], current_torque)
-            sim.apply_impulse(events[pending][1])
-            pending += 1
-        samples.record(i, sim.advance(float(t_i), current_torque), sim.derived())
-        current_torque = torque_at(float(t_i))
-    return samples.telemetry(times, sim.model, params)
-
-
-class _Samples:
-    """The columns of :func:`simulate`, filled one sample at a time."""
-
-    def __init__(self, n: int) -> None:
-        self.x = np.empty((n, 9))
-        self.contact = np.zeros(n, dtype=np.int64)
-        self.status = np.zeros(n, dtype=np.int64)
-        self.counts = np.zeros(n, dtype=np.int64)
-        self.energy = np.empty(n)
-        self.hbody = np.empty((n, 3))
-        self.spin_axis = np.empty((n, 3))
-        self.offset = np.empty(n)
-        self.torques = np.empty((n, 3))
-
-    def record(self, i: int, state: SimState, derived: Derived) -> None:
-        self.x[i] = state.as_array()
-        self.contact[i] = state.contact
-        self.status[i] = state.status
-        self.counts[i] = state.contact_count
-        self.energy[i] = derived.energy
-        self.hbody[i] = derived.angular_momentum_body
-        self.spin_axis[i] = derived.spin_axis
-        self.offset[i] = derived.spin_axis_offset
-        self.torques[i] = derived.external_torque
-
-    def telemetry(self, times: FloatArray, model: str, params: DamperParameters) -> Telemetry:
-        x, hbody = self.x, self.hbody
-        return Telemetry(
-            t=times,
-            p=x[:, 0],
-            q=x[:, 1],
-            r=x[:, 2],
-            y=x[:, 3],
-            y_dot=x[:, 4],
-            quaternion=x[:, 5:9],
-            contact=self.contact,
-            status=self.status,
-            energy=self.energy,
-            angular_momentum=np.linalg.norm(hbody, axis=1),
-            angular_momentum_body=hbody,
-            nutation_angle=np.arctan2(np.hypot(hbody[:, 1], hbody[:, 2]), hbody[:, 0]),
-            spin_axis=self.spin_axis,
-            spin_axis_offset=self.offset,
-            external_torque=self.torques,
-            contact_count=self.counts,
-            model=model,
-            parameters=params,
-        )

@@ -1,17 +1,20 @@
-"""Basilisk rows of issue 12's comparison table: the suite's monolithic model (row 1),
-the Basilisk host with the damper in lockstep (row 3, ``--cosim``) and Basilisk alone
-with its own ``linearTranslationOneDOFStateEffector`` (row 4); and the coupling error
-of the Basilisk host against the step (``--coupling``).
+"""Basilisk against the suite: damping time and nutation frequency at five points.
 
-For each point both runs start from the same state (spin p, lateral rate r0,
-slider at rest), are fitted the same way (the suite's batch fit,
-:func:`nutation_sim.estimation.fit_decay`, slider transient skipped), and
-are set against the coupled free-floating prediction. Run it with::
+For each point (the spin table and four others, :func:`study_points`) three runs
+start from the same state (spin p, lateral rate r0, slider at rest): the suite's
+coupled free-floating model integrated monolithically ("suite"), Basilisk alone with
+its own ``linearTranslationOneDOFStateEffector`` ("Basilisk"), and, with ``--cosim``,
+the Basilisk host with the damper in lockstep ("lockstep", the ROS-free loop of
+:func:`~nutation_sim.hosts.basilisk.cosimulate_basilisk`). All are fitted the same
+way (the suite's batch fit, :func:`nutation_sim.estimation.fit_decay`, slider
+transient skipped) and set against the coupled free-floating prediction. With
+``--coupling`` it adds the lockstep's coupling error against the step for each
+acceleration reading. Run it with::
 
-    python -m studies.basilisk_study --out out/basilisk [--cosim] [--coupling] [--json]
+    python -m studies.basilisk_comparison --out out/basilisk [--cosim] [--coupling] [--json]
 
-which writes ``basilisk_study.md`` and ``basilisk_study.json`` there (needs the
-Basilisk extra: ``make setup BASILISK=1``).
+which writes ``basilisk_comparison.md`` and ``basilisk_comparison.json`` there (needs
+the Basilisk extra: ``make setup BASILISK=1``).
 """
 
 from __future__ import annotations
@@ -26,21 +29,18 @@ from pathlib import Path
 
 import numpy as np
 
+from nutation_sim.config.shipped import spin_table
 from nutation_sim.core import DamperParameters, InitialState, predict, simulate
 from nutation_sim.errors import NutationSimError
 from nutation_sim.estimation import DecayFit, fit_decay
-from nutation_sim.hosts.basilisk import (
-    BasiliskReference,
-    basilisk_version,
-    cosimulate_basilisk,
-    transient_time,
-)
+from nutation_sim.hosts.basilisk import BasiliskReference, basilisk_version, cosimulate_basilisk
 from nutation_sim.report.cosim_study import DEFAULT_STEPS, measured_order
+from studies.basilisk_reference import transient_time
 
 __all__ = [
     "STUDY_POINTS",
+    "ComparisonRow",
     "CouplingPoint",
-    "StudyRow",
     "coupling_errors",
     "coupling_markdown",
     "main",
@@ -49,11 +49,17 @@ __all__ = [
     "write_report",
 ]
 
-#: (name, spin rate [rad/s], sigma, mu, omega_n/p, lambda, M / m, Iz / Iy, r0 [rad/s]).
-#: r0, the lateral rate at t = 0, is small enough for the linear prediction: the
-#: light slider of mu = 1e-3 swings 22 mm at r0 = 0.03 rad/s, so it starts at 0.003.
+#: The first point: the shipped spin table (config/spin_table.yaml) floating free on
+#: a body of this many slider masses, kicked to this lateral rate r0 [rad/s].
+SPIN_TABLE_POINT = ("spin table, M = 50 m", 50.0, 0.03)
+#: Rail travel of every point [m]: twice the spin table's, so that no point reaches
+#: an end stop (Basilisk's rail has none).
+TRAVEL = 0.05
+#: The other points: (name, spin rate [rad/s], sigma, mu, omega_n/p, lambda, M / m,
+#: Iz / Iy, r0 [rad/s]). r0, the lateral rate at t = 0, is small enough for the linear
+#: prediction: the light slider of mu = 1e-3 swings 22 mm at r0 = 0.03 rad/s, so it
+#: starts at 0.003.
 STUDY_POINTS: tuple[tuple[str, float, float, float, float, float, float, float, float], ...] = (
-    ("spin table, M = 50 m", 6.0 * np.pi, 1.2, 1.35e-2, 1.1, 0.5, 50.0, 1.0, 0.03),
     ("sigma 1.1, mu 1e-3, lambda 0.1", 10.0, 1.1, 1e-3, 1.0, 0.1, 50.0, 1.0, 0.003),
     ("sigma 1.9, mu 3e-2, lambda 0.8, M = 5 m", 8.0, 1.9, 3e-2, 1.6, 0.8, 5.0, 1.0, 0.03),
     ("sigma 1.5, mu 1e-2, omega_n/p 1.2", 15.0, 1.5, 1e-2, 1.2, 0.3, 50.0, 1.0, 0.03),
@@ -62,9 +68,13 @@ STUDY_POINTS: tuple[tuple[str, float, float, float, float, float, float, float, 
 
 
 def study_points() -> list[tuple[str, DamperParameters, float]]:
-    """The study's points as (name, free-floating parameters, r0 [rad/s]); Iy =
-    0.4 kg m^2, a = 0.15 m (the spin table's values are config/spin_table.yaml's)."""
-    out = []
+    """The study's points as (name, free-floating parameters, r0 [rad/s]): the spin
+    table (config/spin_table.yaml), then :data:`STUDY_POINTS` with Iy = 0.4 kg m^2 and
+    a = 0.15 m; every rail :data:`TRAVEL` long."""
+    name, mass_ratio, r0 = SPIN_TABLE_POINT
+    table, _ = spin_table()
+    table = table.replace(body_mass=mass_ratio * table.slider_mass, slider_travel=TRAVEL)
+    out = [(name, table, r0)]
     for name, p, sigma, mu, fr, lam, mass_ratio, iz_ratio, r0 in STUDY_POINTS:
         base = DamperParameters.from_groups(
             spin_rate=p,
@@ -74,7 +84,7 @@ def study_points() -> list[tuple[str, DamperParameters, float]]:
             damping_ratio=lam,
             inertia_transverse=0.4,
             slider_offset=0.15,
-            slider_travel=0.05,
+            slider_travel=TRAVEL,
         )
         params = base.replace(
             mount="free",
@@ -86,13 +96,14 @@ def study_points() -> list[tuple[str, DamperParameters, float]]:
 
 
 @dataclass(frozen=True)
-class StudyRow:
-    """One point: predicted, suite (row 1) and Basilisk (row 4) figures, SI.
+class ComparisonRow:
+    """One point: the prediction, the suite's run (*_suite) and Basilisk alone
+    (*_basilisk), SI.
 
     t_hat_* [s], frequency_* [rad/s]; *_ratio: fitted / predicted [1];
     momentum_drift_*: max relative |H| drift over the run [1]; max_travel [m];
-    duration [s]; wall_basilisk [s]; r0 [rad/s]; *_cosim: row 3, the Basilisk host
-    and the damper in lockstep at 1 kHz (None when not run).
+    duration [s]; wall_basilisk [s]; r0 [rad/s]; *_cosim: the Basilisk host and the
+    damper in lockstep at 1 kHz (None when not run).
     """
 
     name: str
@@ -159,9 +170,9 @@ def run_point(
     step: float = 1e-3,
     csv: Path | None = None,
     cosim: bool = False,
-) -> StudyRow:
-    """Rows 1 and 4 (and 3 with ``cosim``: :func:`cosimulate_basilisk`, the
-    lockstep that ``basilisk_host`` and ``damper`` run over ROS 2) for one point,
+) -> ComparisonRow:
+    """The suite's and Basilisk's runs of one point (and with ``cosim`` the lockstep,
+    :func:`cosimulate_basilisk`, which ``basilisk_host`` and ``damper`` run over ROS 2),
     1 kHz, fitted at 100 Hz; with ``csv`` Basilisk's run is also written there."""
     pred = predict(params, "coupled")
     if pred.t_hat is None or pred.nutation_root is None:
@@ -187,7 +198,7 @@ def run_point(
             "frequency_cosim": co_fit.nutation_frequency,
             "momentum_drift_cosim": co.momentum_drift,
         }
-    return StudyRow(
+    return ComparisonRow(
         name=name,
         r0=r0,
         sigma=params.inertia_ratio,
@@ -280,20 +291,21 @@ def _ratio(value: float | None, reference: float, offset: float = 0.0, fmt: str 
     return "-" if value is None else format(value / reference - offset, fmt)
 
 
-def markdown(rows: Sequence[StudyRow]) -> str:
+def markdown(rows: Sequence[ComparisonRow]) -> str:
     """The table: one line per point, ratios to the coupled free-floating prediction."""
     lines = [
-        f"Row 1: the suite's coupled free-floating model (prediction and monolithic "
-        f"integration). Row 3: Basilisk {basilisk_version()} host + damper in lockstep at "
-        "1 kHz (the ROS-free loop; over ROS 2 the nodes reproduce it to 1e-12 rad/s). "
-        "Row 4: Basilisk alone, hub + linearTranslationOneDOFStateEffector, RK4 at 1 kHz. "
+        "pred: the suite's coupled free-floating prediction. suite: that model integrated "
+        f"monolithically. lockstep: Basilisk {basilisk_version()} host + damper in lockstep "
+        "at 1 kHz (the ROS-free loop; over ROS 2 the nodes reproduce it to 1e-12 rad/s). "
+        "Basilisk: Basilisk alone, hub + linearTranslationOneDOFStateEffector, RK4 at 1 kHz. "
         "Slider at rest at t = 0; all fitted by the suite's batch fit after the slider "
         "transient.",
         "",
         "| point | sigma | mu | wn/p | lambda | M/m | Iz/Iy | r0 [rad/s] | t_hat pred [s] | "
-        "t_hat (1)/pred | t_hat (3)/pred | t_hat (4)/pred | (4)/(1) - 1 | Omega pred [rad/s] | "
-        "Omega (3)/pred - 1 | Omega (4)/pred - 1 | \\|H\\| drift (1) | \\|H\\| drift (3) | "
-        "\\|H\\| drift (4) | max \\|y\\| [mm] |",
+        "t_hat suite/pred | t_hat lockstep/pred | t_hat Basilisk/pred | "
+        "t_hat Basilisk/suite - 1 | Omega pred [rad/s] | Omega lockstep/pred - 1 | "
+        "Omega Basilisk/pred - 1 | \\|H\\| drift suite | \\|H\\| drift lockstep | "
+        "\\|H\\| drift Basilisk | max \\|y\\| [mm] |",
         "|" + "---|" * 20,
     ]
     for r in rows:
@@ -312,14 +324,14 @@ def markdown(rows: Sequence[StudyRow]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_report(rows: Sequence[StudyRow], out: Path, extra: str = "") -> tuple[Path, Path]:
-    """Write ``basilisk_study.md`` (the table, then ``extra``) and
-    ``basilisk_study.json`` into ``out``."""
+def write_report(rows: Sequence[ComparisonRow], out: Path, extra: str = "") -> tuple[Path, Path]:
+    """Write ``basilisk_comparison.md`` (the table, then ``extra``) and
+    ``basilisk_comparison.json`` into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
-    md = out / "basilisk_study.md"
-    title = "# Basilisk against the suite (issue 12, rows 1, 3 and 4)\n\n"
+    md = out / "basilisk_comparison.md"
+    title = "# Basilisk against the suite: damping time and nutation frequency\n\n"
     md.write_text(title + markdown(rows) + extra)
-    js = out / "basilisk_study.json"
+    js = out / "basilisk_comparison.json"
     payload = [
         {
             **asdict(r),
@@ -335,7 +347,7 @@ def write_report(rows: Sequence[StudyRow], out: Path, extra: str = "") -> tuple[
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m studies.basilisk_study", description=__doc__.split("\n")[0]
+        prog="python -m studies.basilisk_comparison", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--out", type=Path, required=True, help="output directory")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
@@ -343,7 +355,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--csv", action="store_true", help="also write each Basilisk run as point_N.csv"
     )
     parser.add_argument(
-        "--cosim", action="store_true", help="add row 3 (Basilisk host + damper, lockstep)"
+        "--cosim", action="store_true", help="add the Basilisk host + damper in lockstep"
     )
     parser.add_argument(
         "--coupling",
@@ -365,7 +377,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         md, js = write_report(rows, args.out, extra)
         text = markdown(rows) + extra
     except (NutationSimError, OSError) as exc:
-        print(f"basilisk_study: error: {exc}", file=sys.stderr)
+        print(f"basilisk_comparison: error: {exc}", file=sys.stderr)
         return 2
     print(js.read_text() if args.json else text)
     print(f"wrote {md} and {js}", file=sys.stderr)

@@ -1,20 +1,15 @@
-"""Basilisk (``bsk`` from PyPI, AVS Lab) as the host of the co-simulated damper.
+"""Basilisk (``bsk`` from PyPI, AVS Lab) hub adapter: the host of the co-simulated damper.
 
-Two ways of running Basilisk, both ROS-free (this module never imports rclpy):
-
-:class:`BasiliskHub`
-    A ``spacecraft.Spacecraft`` hub alone (the body without the slider) with an
-    ``extForceTorque`` effector, stepped one lockstep interval at a time: the caller
-    sets the wrench for [t_k, t_k + step] with :meth:`BasiliskHub.set_wrench`, then
-    :meth:`BasiliskHub.advance` integrates to t_{k+1} (``ConfigureStopTime`` +
-    ``ExecuteSimulation`` over exactly one task tick) and returns the new
-    :class:`HubMotion`, read from ``scStateOutMsg``. The ``basilisk_host`` node is
-    a thin rclpy shell over it.
-:class:`BasiliskReference`
-    The peer's monolithic model: the same hub with Basilisk's own
-    ``linearTranslationOneDOFStateEffector`` as the slider, no co-simulation at all
-    (row 4 of the proof in issue 12). :func:`fit_reference` turns its telemetry
-    into t_hat and the nutation frequency with the suite's batch fit.
+:class:`BasiliskHub` is a ``spacecraft.Spacecraft`` hub alone (the body without the
+slider) with an ``extForceTorque`` effector, stepped one lockstep interval at a time:
+the caller sets the wrench for [t_k, t_k + step] with :meth:`BasiliskHub.set_wrench`,
+then :meth:`BasiliskHub.advance` integrates to t_{k+1} (``ConfigureStopTime`` +
+``ExecuteSimulation`` over exactly one task tick) and returns the new
+:class:`HubMotion`, read from ``scStateOutMsg``. :class:`BasiliskPlant` puts it behind
+the shared lockstep host (:class:`nutation_sim.core.cosim.HostPlant`): the
+``basilisk_host`` node is a thin rclpy shell over it, :func:`cosimulate_basilisk` the
+same loop without ROS. This module never imports rclpy, and imports Basilisk only when
+a simulation is built (:func:`import_basilisk`).
 
 Mapping from :class:`~nutation_sim.core.DamperParameters` (SI units):
 
@@ -24,14 +19,6 @@ Mapping from :class:`~nutation_sim.core.DamperParameters` (SI units):
   body alone about its own centre of mass, as the suite's ``inertia.*``.
 * initial ``omega_BN_BInit`` = (p, q0, r0) [rad/s] and ``sigma_BNInit`` the MRP of
   the initial attitude quaternion.
-* slider (reference only): mass m, ``k`` = K [N/m], ``c`` = c [N s/m], rail
-  direction ``fHat_B`` = +y, neutral point ``r_F0B_B`` = (a, 0, 0) [m],
-  ``rhoInit`` = y0 [m], ``rhoDotInit`` = y0' [m/s]. The effector's ``IPntFc_F``
-  defaults to the identity (1 kg m^2, far from a point mass) and zero is rejected,
-  so the slider gets :data:`SLIDER_INERTIA_FRACTION` times the smallest body moment
-  on each axis and the hub gives up the same amount: the F frame only translates
-  with respect to B, so that inertia moves rigidly with the body and the total is
-  exactly the suite's point mass on a rigid body.
 
 Timing (read from Basilisk's ``Spacecraft::postIntegration``): ``omega_BN_B`` and
 ``sigma_BN`` are the states at t_k; ``omegaDot_BN_B`` and
@@ -46,64 +33,41 @@ import importlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from nutation_sim.core.analytic import predict
 from nutation_sim.core.attitude import normalise
 from nutation_sim.core.cosim import CoSimRun, check_request, run_lockstep
 from nutation_sim.core.effector import ZERO3, BodyMotionSample, Wrench
 from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.params import DamperParameters
-from nutation_sim.errors import (
-    InputFileError,
-    IntegrationError,
-    NutationSimError,
-    ParameterError,
-)
-from nutation_sim.estimation import DecayFit, fit_decay
+from nutation_sim.errors import IntegrationError, NutationSimError, ParameterError
 
 __all__ = [
     "ACCELERATIONS",
     "INSTALL_HINT",
-    "SLIDER_INERTIA_FRACTION",
     "BasiliskHub",
     "BasiliskPlant",
-    "BasiliskReference",
     "BasiliskUnavailableError",
     "HubMotion",
     "HubSpec",
-    "ReferenceComparison",
-    "ReferenceRun",
     "basilisk_version",
-    "compare_reference",
     "cosimulate_basilisk",
-    "fit_reference",
     "import_basilisk",
     "mrp_to_quaternion",
     "quaternion_to_mrp",
 ]
 
-FloatArray = NDArray[np.float64]
 Vector3 = tuple[float, float, float]
 Quaternion = tuple[float, float, float, float]
 
 #: How to get Basilisk into the venv (README, "Basilisk").
 INSTALL_HINT = "install the optional extra with `make setup BASILISK=1` (bsk from PyPI)"
-#: Inertia given to the slider on each axis (and taken off the hub), as a fraction
-#: of the body's smallest principal moment [1]: Basilisk rejects zero.
-SLIDER_INERTIA_FRACTION = 1e-9
 #: Largest wrench component the hub accepts [N, N m]: a bigger one is a bug upstream.
 MAX_WRENCH = 1e6
-#: Slider modes are skipped in the fit until they have decayed by this factor
-#: (e-folds of the slowest non-nutation root) [1].
-TRANSIENT_EFOLDS = 14.0
-
-
 #: How :meth:`BasiliskHub.lockstep_motion` turns Basilisk's readings into the motion
 #: at t_k that nutation_msgs/BodyMotion carries (see there).
 ACCELERATIONS: tuple[str, ...] = ("corrected", "basilisk", "held")
@@ -271,11 +235,13 @@ class HubMotion:
     energy: float
 
 
-def _column(v: Sequence[float]) -> list[list[float]]:
+def as_column(v: Sequence[float]) -> list[list[float]]:
+    """A 3-vector as the 3x1 nested list Basilisk's attributes and setters take."""
     return [[float(v[0])], [float(v[1])], [float(v[2])]]
 
 
-def _diag(v: Sequence[float]) -> list[list[float]]:
+def as_diagonal(v: Sequence[float]) -> list[list[float]]:
+    """diag(v) as the 3x3 nested list Basilisk's attributes and setters take."""
     return [[float(v[0]), 0.0, 0.0], [0.0, float(v[1]), 0.0], [0.0, 0.0, float(v[2])]]
 
 
@@ -293,8 +259,14 @@ def _step_nanos(step: float) -> int:
     return nanos
 
 
-class _Simulation:
-    """One Basilisk process with one task of period ``step`` holding a spacecraft."""
+class HubSimulation:
+    """One Basilisk process with one task of period ``step`` [s] holding the hub.
+
+    Shared by :class:`BasiliskHub` and the monolithic reference
+    (:mod:`nutation_sim.hosts.basilisk.reference`), which adds its slider effector
+    before :meth:`start` and takes ``inertia_removed`` [kg m^2] off each hub moment
+    for the slider's own inertia.
+    """
 
     def __init__(self, spec: HubSpec, step: float, inertia_removed: float = 0.0) -> None:
         self.bsk = import_basilisk()
@@ -306,10 +278,10 @@ class _Simulation:
         sc: Any = self.bsk.spacecraft.Spacecraft()
         sc.ModelTag = "hub"
         sc.hub.mHub = spec.mass
-        sc.hub.r_BcB_B = _column((0.0, 0.0, 0.0))
-        sc.hub.IHubPntBc_B = _diag([i - inertia_removed for i in spec.inertia])
-        sc.hub.omega_BN_BInit = _column(spec.omega)
-        sc.hub.sigma_BNInit = _column(quaternion_to_mrp(spec.attitude))
+        sc.hub.r_BcB_B = as_column((0.0, 0.0, 0.0))
+        sc.hub.IHubPntBc_B = as_diagonal([i - inertia_removed for i in spec.inertia])
+        sc.hub.omega_BN_BInit = as_column(spec.omega)
+        sc.hub.sigma_BNInit = as_column(quaternion_to_mrp(spec.attitude))
         self.sc = sc
         self.sequence = 0
 
@@ -369,7 +341,7 @@ class BasiliskHub:
 
     def reset(self) -> None:
         """A new Basilisk simulation from the initial state at t = 0, zero wrench."""
-        self._sim = _Simulation(self.spec, self._step_request)
+        self._sim = HubSimulation(self.spec, self._step_request)
         ext: Any = self._sim.bsk.ext_force_torque.ExtForceTorque()
         ext.ModelTag = "damper_wrench"
         self._sim.sc.addDynamicEffector(ext)
@@ -416,8 +388,8 @@ class BasiliskHub:
         """
         f = _vector3("force", force, "N", MAX_WRENCH)
         n = _vector3("torque", torque, "N m", MAX_WRENCH)
-        self._ext.extForce_B = _column(f)
-        self._ext.extTorquePntB_B = _column(n)
+        self._ext.extForce_B = as_column(f)
+        self._ext.extTorquePntB_B = as_column(n)
         self._force, self._torque = f, n
 
     def advance(self) -> HubMotion:
@@ -482,7 +454,7 @@ class BasiliskHub:
         omega = _flat3(state.getState())
         inertia = self.spec.inertia
         new = tuple(w + hi / i for w, hi, i in zip(omega, h, inertia, strict=True))
-        state.setState(_column(new))
+        state.setState(as_column(new))
         m = self._motion
         self._motion = HubMotion(
             t=m.t,
@@ -495,231 +467,6 @@ class BasiliskHub:
             energy=m.energy,
         )
         return self._motion
-
-
-# ---------------------------------------------------------------------------------
-# The peer's monolithic reference: hub + linearTranslationOneDOFStateEffector
-
-
-@dataclass(frozen=True)
-class ReferenceRun:
-    """Telemetry of :class:`BasiliskReference`, N samples, SI units.
-
-    Attributes:
-        t [s]; omega (N, 3) hub rates, body axes [rad/s]; quaternion (N, 4) body to
-        inertial [1]; rho [m] and rho_dot [m/s] the slider on its rail;
-        angular_momentum (N, 3) of the whole spacecraft about its centre of mass,
-        inertial axes [N m s]; energy: rotational energy [J]; parameters; step [s].
-    """
-
-    t: FloatArray
-    omega: FloatArray
-    quaternion: FloatArray
-    rho: FloatArray
-    rho_dot: FloatArray
-    angular_momentum: FloatArray
-    energy: FloatArray
-    parameters: DamperParameters
-    step: float
-
-    @property
-    def momentum_drift(self) -> float:
-        """max | |H(t)| - |H(0)| | / |H(0)| over the run [1]."""
-        norm = np.linalg.norm(self.angular_momentum, axis=1)
-        return float(np.max(np.abs(norm - norm[0])) / norm[0])
-
-    @property
-    def max_travel(self) -> float:
-        """max |rho| over the run [m] (Basilisk's effector has no end stops)."""
-        return float(np.max(np.abs(self.rho)))
-
-    def write_csv(self, path: Path) -> Path:
-        """Write the run as CSV, header ``t,p,q,r,y,y_dot,qx,qy,qz,qw,H`` [s, rad/s,
-        m, m/s, 1, N m s], the columns ``nutation-sim fit`` reads; raises
-        InputFileError when the file cannot be written."""
-        h = np.linalg.norm(self.angular_momentum, axis=1)
-        table = np.column_stack((self.t, self.omega, self.rho, self.rho_dot, self.quaternion, h))
-        try:
-            with Path(path).open("w", encoding="utf-8") as handle:
-                handle.write("t,p,q,r,y,y_dot,qx,qy,qz,qw,H\n")
-                for row in table:
-                    handle.write(",".join(f"{v:.17g}" for v in row) + "\n")
-        except OSError as exc:
-            raise InputFileError(f"{path}: cannot write the run: {exc.strerror}") from None
-        return Path(path)
-
-
-class BasiliskReference:
-    """The hub with Basilisk's own slider (``linearTranslationOneDOFStateEffector``).
-
-    Args:
-        params: the suite's parameters (body mass required).
-        initial: initial rates [rad/s] and slider state [m, m/s].
-        step: Basilisk's integration step (RK4) [s].
-    """
-
-    def __init__(
-        self, params: DamperParameters, initial: InitialState | None = None, step: float = 1e-3
-    ) -> None:
-        self.params = params
-        init = initial or InitialState()
-        spec = HubSpec.from_parameters(params, init)
-        eps = SLIDER_INERTIA_FRACTION * min(spec.inertia)
-        self._sim = _Simulation(spec, step, inertia_removed=eps)
-        slider: Any = self._sim.bsk.translation.LinearTranslationOneDOFStateEffector()
-        slider.ModelTag = "slider"
-        slider.setMass(params.slider_mass)
-        slider.setK(params.slider_stiffness)
-        slider.setC(params.slider_damping)
-        slider.setRhoInit(init.y)
-        slider.setRhoDotInit(init.y_dot)
-        slider.setFHat_B(_column((0.0, 1.0, 0.0)))
-        slider.setR_F0B_B(_column((params.slider_offset, 0.0, 0.0)))
-        slider.setR_FcF_F(_column((0.0, 0.0, 0.0)))
-        slider.setIPntFc_F(_diag((eps, eps, eps)))
-        self._sim.sc.addStateEffector(slider)
-        self._sim.sim.AddModelToTask("dynamics", slider, 50)
-        self._slider = slider
-        self._total_mass = spec.mass + params.slider_mass
-        self._sim.start()
-
-    def _sample(self) -> tuple[list[float], list[float], float, float, list[float], float]:
-        m = self._sim.motion()
-        # The slider's state from the spacecraft's centre of mass (hub's at B, the
-        # slider's at r_F0B + rho fHat, fHat = +y): rho = c_y m_SC / m and
-        # rho' = c'_y m_SC / m. (translatingBodyOutMsg would do, but its first
-        # read returns the zero payload.)
-        manager: Any = self._sim.sc.dynManager
-        scale = self._total_mass / self.params.slider_mass
-        rho = float(manager.getPropertyReference("centerOfMassSC")[1][0]) * scale
-        rho_dot = float(manager.getPropertyReference("centerOfMassPrimeSC")[1][0]) * scale
-        return (
-            list(m.omega),
-            list(m.quaternion),
-            rho,
-            rho_dot,
-            list(m.angular_momentum),
-            m.energy,
-        )
-
-    def run(self, duration: float, rate: float = 100.0) -> ReferenceRun:
-        """Integrate from t = 0 to ``duration`` [s], sampling at ``rate`` [Hz] (a
-        whole number of steps per sample)."""
-        if not (math.isfinite(duration) and duration > 0.0):
-            raise ParameterError(f"duration must be finite and > 0 s, got {duration!r}")
-        if not (math.isfinite(rate) and rate > 0.0):
-            raise ParameterError(f"rate must be finite and > 0 Hz, got {rate!r}")
-        per_sample = max(1, round(1.0 / (rate * self._sim.step)))
-        n = int(duration / (per_sample * self._sim.step) + 1e-9) + 1
-        if n > 10_000_000:
-            raise ParameterError(f"{n} samples requested: lower the rate or the duration")
-        rows = [self._sample()]
-        times = [self._sim.t]
-        for _ in range(n - 1):
-            for _ in range(per_sample):
-                self._sim.tick()
-            rows.append(self._sample())
-            times.append(self._sim.t)
-        return ReferenceRun(
-            t=np.array(times),
-            omega=np.array([r[0] for r in rows]),
-            quaternion=np.array([r[1] for r in rows]),
-            rho=np.array([r[2] for r in rows]),
-            rho_dot=np.array([r[3] for r in rows]),
-            angular_momentum=np.array([r[4] for r in rows]),
-            energy=np.array([r[5] for r in rows]),
-            parameters=self.params,
-            step=self._sim.step,
-        )
-
-
-def transient_time(params: DamperParameters) -> float:
-    """Time [s] for the slider's own modes (the coupled model's non-nutation roots)
-    to decay by :data:`TRANSIENT_EFOLDS` e-folds; 0 if there are none."""
-    pred = predict(params, "coupled")
-    nut = pred.nutation_root
-    pair = () if nut is None else (nut, nut.conjugate())
-    others = [-z.real for z in pred.roots if z.real < 0.0 and all(abs(z - w) > 1e-9 for w in pair)]
-    return TRANSIENT_EFOLDS / min(others) if others else 0.0
-
-
-def fit_reference(run: ReferenceRun, skip_transient: float | None = None) -> DecayFit:
-    """The suite's batch fit (:func:`~nutation_sim.estimation.fit_decay`) on the
-    hub's lateral rates, skipping the slider transient (default
-    :func:`transient_time`, at most half the run)."""
-    params = run.parameters
-    skip = skip_transient
-    if skip is None:
-        skip = min(transient_time(params), 0.5 * float(run.t[-1] - run.t[0]))
-    return fit_decay(
-        run.t,
-        run.omega[:, 1],
-        run.omega[:, 2],
-        inertia=(params.inertia_spin, params.inertia_transverse, params.iz),
-        skip_transient=skip,
-    )
-
-
-@dataclass(frozen=True)
-class ReferenceComparison:
-    """Basilisk alone against the suite's coupled free-floating prediction.
-
-    Attributes:
-        t_hat: fitted damping time [s]; t_hat_predicted: the suite's [s];
-        nutation_frequency, nutation_frequency_predicted [rad/s]; t_hat_ratio and
-        frequency_ratio: fitted / predicted [1]; momentum_drift: relative |H| drift
-        [1]; max_travel [m] against the rail's travel [m]; fit: the full fit.
-    """
-
-    t_hat: float
-    t_hat_predicted: float
-    nutation_frequency: float
-    nutation_frequency_predicted: float
-    momentum_drift: float
-    max_travel: float
-    travel: float
-    fit: DecayFit
-
-    @property
-    def t_hat_ratio(self) -> float:
-        return self.t_hat / self.t_hat_predicted
-
-    @property
-    def frequency_ratio(self) -> float:
-        return self.nutation_frequency / self.nutation_frequency_predicted
-
-
-def compare_reference(
-    params: DamperParameters,
-    initial: InitialState | None = None,
-    *,
-    duration: float | None = None,
-    step: float = 1e-3,
-    rate: float = 100.0,
-) -> ReferenceComparison:
-    """Run :class:`BasiliskReference` and fit it; compare with ``predict(params,
-    'coupled')`` for the free-floating mount. ``duration`` defaults to the
-    transient plus three predicted t_hat. Raises ParameterError when the
-    prediction has no decaying nutation (nothing to compare)."""
-    free = params if params.mount == "free" else params.replace(mount="free")
-    pred = predict(free, "coupled")
-    if pred.t_hat is None or pred.nutation_root is None:
-        raise ParameterError("the coupled prediction has no decaying nutation to compare with")
-    run_for = duration if duration is not None else transient_time(free) + 3.0 * pred.t_hat
-    run = BasiliskReference(free, initial, step).run(run_for, rate)
-    fit = fit_reference(run)
-    if fit.t_hat is None:
-        raise IntegrationError(f"the fit of Basilisk's run found no decay ({fit.status.name})")
-    return ReferenceComparison(
-        t_hat=fit.t_hat,
-        t_hat_predicted=pred.t_hat,
-        nutation_frequency=fit.nutation_frequency,
-        nutation_frequency_predicted=abs(pred.nutation_root.imag),
-        momentum_drift=run.momentum_drift,
-        max_travel=run.max_travel,
-        travel=free.slider_travel,
-        fit=fit,
-    )
 
 
 # ---------------------------------------------------------------------------------

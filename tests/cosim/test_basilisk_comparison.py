@@ -1,4 +1,4 @@
-"""The Basilisk rows of issue 12's table (report.basilisk_study) on one point."""
+"""Basilisk against the suite (studies.basilisk_comparison) on one point."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from basilisk_support import basilisk_required, require_basilisk
 
 from nutation_sim.report.cosim_study import measured_order
-from studies.basilisk_study import (
+from studies.basilisk_comparison import (
     CouplingPoint,
     coupling_errors,
     coupling_markdown,
@@ -43,7 +43,7 @@ def test_study_point_rows_agree_and_report_is_written(tmp_path: Path) -> None:
     assert payload["rows"][0]["t_hat_ratio_basilisk"] == pytest.approx(row.t_hat_ratio_basilisk)
 
 
-def test_row_3_cosimulation_keeps_the_agreement() -> None:
+def test_lockstep_cosimulation_keeps_the_agreement() -> None:
     require_basilisk()
     name, params, r0 = study_points()[0]
     row = run_point(name, params, r0, step=5e-3, cosim=True)

@@ -1,0 +1,117 @@
+"""The paper's closed-form approximations: decay factor, slider amplitude, spin-axis
+displacement, and when the paper's model applies at all.
+
+These hold for the paper's model only (Iz = Iy, sigma > 1); :func:`paper_not_applicable`
+says why they do not describe a body. Units: rates rad/s, times s, lengths m, angles rad.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from nutation_sim.core.analytic.groups import LN10, DynamicGroups, FloatArray, dynamic_groups
+from nutation_sim.core.params import DamperParameters
+from nutation_sim.errors import ParameterError
+
+__all__ = [
+    "approx_damping_factor",
+    "approx_damping_time",
+    "paper_applicable",
+    "paper_not_applicable",
+    "spin_axis_displacement",
+    "y_max_approx",
+]
+
+
+def approx_damping_factor(
+    spin_rate: ArrayLike,
+    inertia_ratio: ArrayLike,
+    mass_ratio: ArrayLike,
+    frequency_ratio: ArrayLike,
+    damping_ratio: ArrayLike,
+) -> FloatArray:
+    """The paper's approximate F/2 [1/s] (r ~ r0 exp(-F t/2) cos Omega t):
+
+    F/2 = mu lambda w sigma (sigma-1) [1 + (sigma-1)^2]
+          / {[f^2 - 1 - (sigma-1)^2]^2 + 4 lambda^2 f^2 (sigma-1)^2},  f = w/p.
+
+    Args (broadcast together): p [rad/s], sigma, mu, omega_n/p, lambda [1].
+    """
+    groups = DynamicGroups.of(spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio)
+    p, sigma, mu, f, lam, _ = groups.broadcast()
+    s1 = sigma - 1.0
+    num = mu * lam * f * p * sigma * s1 * (1.0 + s1**2)
+    den = (f**2 - 1.0 - s1**2) ** 2 + 4.0 * lam**2 * f**2 * s1**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out: FloatArray = num / den
+    return out
+
+
+def approx_damping_time(
+    spin_rate: ArrayLike,
+    inertia_ratio: ArrayLike,
+    mass_ratio: ArrayLike,
+    frequency_ratio: ArrayLike,
+    damping_ratio: ArrayLike,
+) -> FloatArray:
+    """t_hat_approx = ln(10) / (F/2) [s]; inf where F/2 <= 0."""
+    half_f = approx_damping_factor(
+        spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio
+    )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out: FloatArray = np.where(half_f > 0.0, LN10 / half_f, np.inf)
+    return out
+
+
+def y_max_approx(params: DamperParameters, initial_r: float) -> float | None:
+    """The paper's y_max ~ r0 a (p + Omega)/(2 lambda omega_n Omega) [m]; None if lambda = 0."""
+    g = dynamic_groups(params, "paper")
+    p = float(g.spin_rate)
+    omega = float(g.nutation_frequency)
+    denom = 2.0 * float(g.damping_ratio) * float(g.omega_n) * omega
+    if denom == 0.0:
+        return None
+    return abs(initial_r) * g.slider_offset * (p + omega) / denom
+
+
+def spin_axis_displacement(
+    params: DamperParameters, t: ArrayLike, initial_r: float, *, decay_rate: float | None = None
+) -> NDArray[np.complex128]:
+    """The paper's delta = theta + i psi = r0/(p + Omega) {exp[-F t/2 + i (p + Omega) t] - 1}.
+
+    Args:
+        t: times [s]; initial_r: r0 [rad/s].
+        decay_rate: F/2 [1/s]; default the paper's approximate F/2 (pass -alpha for
+            the exact nutation root instead).
+    Returns: complex displacement [rad].
+    """
+    g = dynamic_groups(params, "paper")
+    p, omega = float(g.spin_rate), float(g.nutation_frequency)
+    if decay_rate is None:
+        decay_rate = float(
+            approx_damping_factor(
+                p, g.inertia_ratio, g.mass_ratio, g.frequency_ratio, g.damping_ratio
+            )
+        )
+    times = np.asarray(t, dtype=np.float64)
+    out: NDArray[np.complex128] = (initial_r / (p + omega)) * (
+        np.exp((-decay_rate + 1j * (p + omega)) * times) - 1.0
+    )
+    return out
+
+
+def paper_not_applicable(params: DamperParameters) -> str | None:
+    """Why the paper's model (and every formula derived from it: the quartic, F/2,
+    y_max, r0/(p + Omega)) does not describe ``params`` (Iz != Iy, or sigma <= 1);
+    None when it does."""
+    try:
+        params.check_for_model("paper")
+    except ParameterError as exc:
+        return str(exc)
+    return None
+
+
+def paper_applicable(params: DamperParameters) -> bool:
+    """Whether the paper's model describes ``params`` (:func:`paper_not_applicable`)."""
+    return paper_not_applicable(params) is None
