@@ -19,6 +19,10 @@ else
 MYPY_ARGS := --exclude 'nutation_sim/(nodes/|demo\.py)'
 endif
 PYTEST_ARGS ?=
+# pytest-xdist: the ROS tests on one worker, one at a time (tests/conftest.py groups
+# them), the ROS-free tests on the other; PYTEST_JOBS=0 runs everything in-process.
+PYTEST_JOBS ?= 2
+PYTEST_XDIST := $(if $(filter 0,$(PYTEST_JOBS)),,-n $(PYTEST_JOBS) --dist loadgroup)
 OUT ?= out
 
 .PHONY: setup setup-basilisk demo test lint typecheck pytest bench paper docker-test test-all-distros clean
@@ -40,13 +44,13 @@ typecheck: setup
 	@$(ENV) mypy $(MYPY_ARGS) ros_ws/src/nutation_sim/nutation_sim
 
 pytest: setup
-	@$(ENV) python -m pytest $(PYTEST_ARGS)
+	@$(ENV) python -m pytest $(PYTEST_XDIST) $(PYTEST_ARGS)
 
 test: setup
 	@$(ENV) ruff check ros_ws/src tests benchmarks scripts studies
 	@$(ENV) ruff format --check ros_ws/src tests benchmarks scripts studies
 	@$(ENV) mypy $(MYPY_ARGS) ros_ws/src/nutation_sim/nutation_sim
-	@$(ENV) python -m pytest $(PYTEST_ARGS)
+	@$(ENV) python -m pytest $(PYTEST_XDIST) $(PYTEST_ARGS)
 
 test-all-distros:
 	$(MAKE) test ROS=kilted

@@ -3,8 +3,9 @@
 For grids of omega_n/p (the x axis of the paper's Figs. 3-5) of several sizes it
 measures design points per second of
 
-- ``damping_time_grid`` (one stacked companion-matrix ``eigvals`` call, Newton polish,
-  nutation-root choice, all vectorised), the engine of ``nutation-sim sweep``;
+- ``damping_times`` of a ``DynamicGroups`` grid (one stacked companion-matrix
+  ``eigvals`` call, Newton polish, nutation-root choice, all vectorised), the engine
+  of ``nutation-sim sweep``;
 - ``run_sweep`` (the CLI's chunked driver, chunks of 100 000 points);
 - a per-point Python loop calling ``numpy.roots`` on the same quartic and picking the
   same root (the baseline), measured in the same run so the machine's speed cancels;
@@ -36,7 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "ros_ws" / "src" / "nutation_sim"))
 
 from nutation_sim.cli.sweep import ORDER, Axis, run_sweep  # noqa: E402
-from nutation_sim.core import damping_time_grid, quartic_coefficients  # noqa: E402
+from nutation_sim.core import DynamicGroups, damping_times, quartic_coefficients  # noqa: E402
 
 LN10 = math.log(10.0)
 P, SIGMA, MU, LAMBDA = 8.79, 1.2, 6.46e-4, 0.5  # Fig. 3, sigma and lambda assumed
@@ -48,7 +49,7 @@ def loop_t_hat(ratios: np.ndarray) -> np.ndarray:
     omega = P * (SIGMA - 1.0)
     out = np.empty(ratios.size)
     for i, f in enumerate(ratios):
-        coeffs = quartic_coefficients(P, SIGMA, MU, float(f), LAMBDA)
+        coeffs = quartic_coefficients(DynamicGroups.of(P, SIGMA, MU, float(f), LAMBDA))
         roots = np.roots(coeffs)
         upper = [z for z in roots if z.imag > 0.0]
         if not upper:
@@ -73,7 +74,9 @@ def measure(n: int, repeat: int, loop_limit: int) -> dict[str, Any]:
     """Points per second at ``n`` points: vectorised, through run_sweep and, up to
     ``loop_limit`` points, the per-point loop with the largest relative difference."""
     ratios = np.linspace(0.9, 1.5, n)
-    t_vec, vec = best_time(lambda r=ratios: damping_time_grid(P, SIGMA, MU, r, LAMBDA), repeat)
+    t_vec, vec = best_time(
+        lambda r=ratios: damping_times(DynamicGroups.of(P, SIGMA, MU, r, LAMBDA)), repeat
+    )
     axes = [
         Axis(name, ratios if name == "frequency_ratio" else np.array([value]), "")
         for name, value in zip(ORDER, (P, SIGMA, MU, 0.0, LAMBDA), strict=True)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -77,3 +78,33 @@ def fixtures_dir() -> Path:
 def in_ci() -> bool:
     """True when running under CI (CI set to anything but empty, 0 or false)."""
     return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``), every ROS test runs on one worker,
+    one at a time as in a serial run: they start node processes and time them on the
+    graph, so two of them at once would compete for the machine's two cores. The
+    ROS-free tests share the other worker."""
+    for item in items:
+        if item.get_closest_marker("ros") is not None:
+            item.add_marker(pytest.mark.xdist_group("ros"))
+
+
+@pytest.fixture(scope="session")
+def demo_run(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> tuple[Path, subprocess.CompletedProcess[str]]:
+    """One run of ``nutation-sim demo --duration 8`` (the nodes as processes, a bag,
+    the comparison) shared by the tests that read its output: (its --out directory,
+    the finished process)."""
+    pytest.importorskip("rclpy", reason="rclpy is not importable (run through `make test`)")
+    pytest.importorskip("nutation_msgs", reason="nutation_msgs is not built (run `make setup`)")
+    out = tmp_path_factory.mktemp("demo_run") / "demo"
+    proc = subprocess.run(
+        [sys.executable, "-m", "nutation_sim", "demo", "--out", str(out), "--duration", "8"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    return out, proc

@@ -16,14 +16,10 @@ pytest.importorskip("nutation_msgs", reason="nutation_msgs is not built (run `ma
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def test_demo_runs_the_suite_records_and_compares(tmp_path: Path) -> None:
-    out = tmp_path / "demo"
-    proc = subprocess.run(
-        [sys.executable, "-m", "nutation_sim", "demo", "--out", str(out), "--duration", "8"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+def test_demo_runs_the_suite_records_and_compares(
+    demo_run: tuple[Path, subprocess.CompletedProcess[str]],
+) -> None:
+    out, proc = demo_run
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr
     comparison = json.loads((out / "comparison.json").read_text())

@@ -126,10 +126,13 @@ def test_spin_table_values_live_in_config_only() -> None:
     assert all(value in text for value in SPIN_TABLE_LITERALS)
 
 
-def test_code_does_not_narrate_its_history() -> None:
+@pytest.mark.parametrize("folder", ["package", "tests", "benchmarks", "studies"])
+def test_code_does_not_narrate_its_history(folder: str) -> None:
+    root = {"package": PACKAGE, "tests": REPO / "tests"}.get(folder, REPO / folder)
     hits = [
         f"{p.relative_to(REPO)}:{i}: {line.strip()}"
-        for p in _modules(PACKAGE)
+        for p in _modules(root)
+        if p != Path(__file__).resolve()
         for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
         if HISTORY.search(line)
     ]

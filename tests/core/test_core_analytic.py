@@ -16,11 +16,12 @@ from scipy.integrate import solve_ivp
 
 from nutation_sim.core import (
     DamperParameters,
+    DynamicGroups,
     analytic,
-    characteristic_roots,
     damping_time,
-    damping_time_grid,
+    damping_times,
     linear_response,
+    linear_roots,
     nutation_root,
     optimal_omega_n,
     predict,
@@ -110,7 +111,7 @@ SAMPLE_S = [0.3 + 2.0j, -0.7 + 5.5j, 1.1 - 0.4j, 4.0 + 0.0j, -2.0 - 9.0j]
 @pytest.mark.parametrize("case", ["spin_table", "fig3", "lively"])
 def test_quartic_is_the_determinant(case: str, spin_table: DamperParameters) -> None:
     params = {"spin_table": spin_table, "fig3": figure_case(8.79), "lively": lively()}[case]
-    coeffs = quartic_coefficients(*_groups(params))
+    coeffs = quartic_coefficients(_groups(params))
     for s in SAMPLE_S:
         det = np.linalg.det(laplace_matrix(params, s))
         assert np.polyval(coeffs, s) == pytest.approx(det, rel=1e-10)
@@ -131,9 +132,9 @@ def test_printed_transforms_are_cramers_solutions(case: str, spin_table: DamperP
         np.testing.assert_allclose(paper_transforms(params, s), cramer, rtol=1e-10)
 
 
-def _groups(params: DamperParameters) -> tuple[float, float, float, float, float]:
+def _groups(params: DamperParameters) -> DynamicGroups:
     g = params.to_groups()
-    return (
+    return DynamicGroups.of(
         g["spin_rate"],
         g["inertia_ratio"],
         g["mass_ratio"],
@@ -192,7 +193,7 @@ def test_companion_roots_equal_state_matrix_eigenvalues() -> None:
     params = lively()
     A = linear_state_matrix(params, "paper")
     np.testing.assert_allclose(
-        characteristic_roots(*_groups(params)),
+        linear_roots(_groups(params)),
         np.sort_complex(np.linalg.eigvals(A)),
         rtol=1e-10,
     )
@@ -257,8 +258,9 @@ def test_figures_optimum_lies_just_above_p(spin_rate: float) -> None:
     assert 1.0 < ratio < 1.05
     # A real minimum of t_hat over omega_n/p at the figure's lambda.
     curve = np.linspace(1.0005, 1.6, 400)
-    t_hat = damping_time_grid(spin_rate, 1.2, 6.46e-4, curve, 0.5)
-    best = float(damping_time_grid(spin_rate, 1.2, 6.46e-4, ratio, 0.5))
+    groups = DynamicGroups.of(spin_rate, 1.2, 6.46e-4, curve, 0.5)
+    t_hat = damping_times(groups)
+    best = float(damping_times(groups.replace(frequency_ratio=ratio)))
     assert best <= np.nanmin(t_hat) * (1 + 1e-9)
     assert t_hat[-1] > 1.5 * best  # "critical dependence" on omega_n/p
 
@@ -285,7 +287,7 @@ def test_spin_table_damps_in_a_few_seconds(spin_table: DamperParameters) -> None
 def test_grid_is_vectorised_and_matches_pointwise() -> None:
     f = np.linspace(0.9, 1.6, 7)[:, None]
     lam = np.array([0.05, 0.3, 0.7])[None, :]
-    grid = damping_time_grid(11.3, 1.3, 1e-3, f, lam)
+    grid = damping_times(DynamicGroups.of(11.3, 1.3, 1e-3, f, lam))
     assert grid.shape == (7, 3)
     for i in range(7):
         for j in range(3):
@@ -303,8 +305,10 @@ def test_grid_is_vectorised_and_matches_pointwise() -> None:
     # A large grid in one call (its speed against a per-point loop is measured by
     # benchmarks/bench_sweep.py, not here): every point finite and stable.
     points = 200_000
-    big = damping_time_grid(
-        np.full(points, 10.0), 1.2, 1e-3, np.linspace(1.01, 2.0, points), 0.4, model="coupled"
+    big = damping_times(
+        DynamicGroups.of(
+            np.full(points, 10.0), 1.2, 1e-3, np.linspace(1.01, 2.0, points), 0.4, model="coupled"
+        )
     )
     assert big.shape == (points,) and np.all(np.isfinite(big)) and np.all(big > 0)
 
@@ -376,22 +380,13 @@ def test_dynamic_groups_validate_and_broadcast(spin_table: DamperParameters) -> 
     assert g.nutation_frequency == pytest.approx(spin_table.nutation_frequency)
     grid = g.replace(frequency_ratio=np.linspace(1.0, 1.5, 5)[:, None], damping_ratio=[0.1, 0.4])
     assert [a.shape for a in grid.broadcast()] == [(5, 2)] * 6
-    loose = damping_time_grid(
-        g.spin_rate,
-        g.inertia_ratio,
-        g.mass_ratio,
-        grid.frequency_ratio,
-        grid.damping_ratio,
-        model="coupled",
-        iz_ratio=g.iz_ratio,
-    )
-    np.testing.assert_array_equal(analytic.damping_times(grid), loose)
-    np.testing.assert_array_equal(
-        analytic.linear_roots(g.replace(model="paper")),
-        characteristic_roots(
-            g.spin_rate, g.inertia_ratio, g.mass_ratio, g.frequency_ratio, g.damping_ratio
-        ),
-    )
+    t_grid, roots_grid = analytic.damping_times(grid), analytic.linear_roots(grid)
+    assert t_grid.shape == (5, 2) and roots_grid.shape == (5, 2, 4)
+    fs, lams = np.asarray(grid.frequency_ratio), np.asarray(grid.damping_ratio)
+    for (i, j), value in np.ndenumerate(t_grid):
+        point = g.replace(frequency_ratio=float(fs[i, 0]), damping_ratio=float(lams[j]))
+        assert analytic.damping_times(point) == value
+        np.testing.assert_array_equal(analytic.linear_roots(point), roots_grid[i, j])
     for bad in (
         {"mass_ratio": -1e-3},
         {"inertia_ratio": 0.0},
@@ -434,7 +429,7 @@ def test_optimal_omega_n_is_the_least_damping_time_on_a_fine_scan(
     assert omega_opt is not None
     p = spin_table.spin_rate
     around = np.linspace(0.999, 1.001, 2001) * omega_opt / p
-    from nutation_sim.core.analytic import DynamicGroups, damping_times, dynamic_groups
+    from nutation_sim.core.analytic import dynamic_groups
 
     groups: DynamicGroups = dynamic_groups(spin_table, "paper")
     t_scan = damping_times(groups.replace(frequency_ratio=around))

@@ -18,7 +18,7 @@ import pytest
 from core_cases import lively
 from scipy.integrate import solve_ivp
 
-from nutation_sim.core import DamperParameters, characteristic_roots
+from nutation_sim.core import DamperParameters, DynamicGroups, linear_roots
 from nutation_sim.core.attitude import rotate
 from nutation_sim.core.models import (
     angular_momentum_body,
@@ -180,12 +180,14 @@ def paper_check_failures(params: DamperParameters, rhs: Rhs) -> list[str]:
         dx[i] = 1e-7
         jac[:, col] = ((rhs(x0 + dx) - rhs(x0 - dx)) / 2e-7)[[1, 2, 3, 4]]
     g = params.to_groups()
-    roots = characteristic_roots(
-        g["spin_rate"],
-        g["inertia_ratio"],
-        g["mass_ratio"],
-        g["frequency_ratio"],
-        g["damping_ratio"],
+    roots = linear_roots(
+        DynamicGroups.of(
+            g["spin_rate"],
+            g["inertia_ratio"],
+            g["mass_ratio"],
+            g["frequency_ratio"],
+            g["damping_ratio"],
+        )
     )
     if not np.allclose(np.sort_complex(np.linalg.eigvals(jac)), roots, rtol=1e-5, atol=1e-6):
         failures.add("quartic")

@@ -19,7 +19,7 @@ from nutation_sim.estimation import (
     fit_decay,
 )
 
-# The held-out case of issue 14: alpha = -0.23 /s, 80 Hz, 12 s, 1.5 mrad/s per axis.
+# The flight-like gyro case: alpha = -0.23 /s, 80 Hz, 12 s, 1.5 mrad/s per axis.
 ALPHA, OMEGA, AMPLITUDE, RATE, DURATION, NOISE = -0.23, 2.3, 0.05, 80.0, 12.0, 1.5e-3
 LN10 = math.log(10.0)
 T_TRUE = LN10 / -ALPHA
@@ -112,7 +112,7 @@ def test_an_undetected_nutation_reports_the_bias_of_the_offset_alone() -> None:
 
 
 def _gap_case(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """16 s of the held-out case without samples from 6 to 9 s, offsets up to A/4."""
+    """16 s of the gyro case without samples from 6 to 9 s, offsets up to A/4."""
     t = np.arange(round(16.0 * RATE)) / RATE
     t = t[(t < 6.0) | (t > 9.0)]
     b = rng.uniform(-0.25, 0.25, 2) * AMPLITUDE
@@ -148,7 +148,7 @@ def test_a_fit_restarted_after_a_gap_finds_the_nutation_under_a_larger_offset() 
 
 
 def test_monte_carlo_with_random_biases_batch_and_online() -> None:
-    """30 runs of the held-out case with offsets up to a quarter of the amplitude: both
+    """30 runs of the gyro case with offsets up to a quarter of the amplitude: both
     estimators near the bound with the offset (the benchmark measures 200 runs) and
     their 95 % intervals honest."""
     rng = np.random.default_rng(42)

@@ -67,7 +67,7 @@ def test_synthetic_ellipse_known_alpha(ratio: float) -> None:
         assert fit.amplitude == pytest.approx(semi_major, rel=0.05)
     assert online.alpha == pytest.approx(batch.alpha, abs=0.3 * batch.alpha_std)
     if ratio == 0.3:
-        # The former circular model: biased by several of its own sigmas.
+        # The circular (one-phasor) model: biased by several of its own sigmas.
         circle = _online(t, q, r, elliptic=False, min_periods=0.0).estimate()
         assert abs(circle.alpha - ALPHA) > 3 * circle.alpha_std
 
@@ -172,7 +172,7 @@ def test_spin_table_misfit_beyond_a_given_noise(
 def test_spin_table_circular_model_is_biased(
     spin_table: dict[str, tuple[object, float, np.ndarray, np.ndarray, np.ndarray]],
 ) -> None:
-    """The former one-phasor filter reads the paper model's decay > 2 % long."""
+    """The one-phasor filter (circular model) reads the paper model's decay > 2 % long."""
     _, truth, t, q, r = spin_table["paper"]
     circle = _online(t, q, r, skip_transient=SKIP, elliptic=False, min_periods=0.0).estimate()
     assert circle.t_hat is not None and circle.t_hat > 1.02 * truth

@@ -147,22 +147,17 @@ def test_recorder_bag_decodes_in_foxglove(node: str, tmp_path: Path) -> None:
 # ------------------------------------------------------------------ demo
 @pytest.mark.ros
 @pytest.mark.slow
-def test_demo_bag_decodes_in_foxglove(node: str, tmp_path: Path) -> None:
-    pytest.importorskip("rclpy", reason="rclpy is not importable (run through `make test`)")
-    out = tmp_path / "demo"
-    proc = subprocess.run(
-        [sys.executable, "-m", "nutation_sim", "demo", "--out", str(out), "--duration", "3"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+def test_demo_bag_decodes_in_foxglove(
+    node: str, demo_run: tuple[Path, subprocess.CompletedProcess[str]]
+) -> None:
+    out, proc = demo_run
     assert proc.returncode == 0, proc.stdout + proc.stderr
     bag = out / "bag"
     decoded = decode(bag, node)
     written = assert_complete(decoded, bag)
     for topic in ("/damper_state", "/imu", "/decay_prediction", "/decay_estimate"):
         assert written[topic] >= 1, topic
-    assert written["/damper_state"] >= 3 * 200  # 3 s at 200 Hz
+    assert written["/damper_state"] >= 8 * 200  # 8 s at 200 Hz
     # the state stamps: every 5 ms of simulation time, none missing (the log time is the
     # recorder's /clock on arrival, not the stamp)
     states = decoded.messages["/damper_state"]

@@ -1,4 +1,4 @@
-"""The suite under ``launch`` itself: Ctrl-C ends every node cleanly (issue 11.2).
+"""The suite under ``launch`` itself: Ctrl-C ends every node cleanly.
 
 The launch file is run through launch's own Python API (``LaunchService`` with the
 installed ``suite.launch.py``, and ``suite.launch.xml`` where the XML front end is

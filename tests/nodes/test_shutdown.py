@@ -166,6 +166,19 @@ class Outcome:
         return self.code == 0 and "Traceback" not in self.stderr
 
 
+#: Held from a child's start until it has logged its first line (its node, and so its
+#: DDS participant, exists): Fast DDS participants created at the same instant on one
+#: host can miss each other for good (a recorder then never discovers its topics).
+_STARTING = threading.Lock()
+
+
+def _start(argv: Sequence[str]) -> Child:
+    with _STARTING:
+        child = Child(argv)
+        child.wait_for("", timeout=60.0)  # its first line, or its end
+    return child
+
+
 def _run(
     name: str,
     argv: Sequence[str],
@@ -174,7 +187,7 @@ def _run(
     spacing: float,
     bag: Path | None = None,
 ) -> Outcome:
-    child = Child(argv)
+    child = Child(argv) if sequence == "while_starting" else _start(argv)
     try:
         up = child.wait_catching() if sequence == "while_starting" else child.wait_for(ready)
         if not up:

@@ -12,8 +12,9 @@ import pytest
 from nutation_sim.config.paramfile import load_parameters
 from nutation_sim.core import (
     DamperParameters,
+    DynamicGroups,
     InitialState,
-    damping_time_grid,
+    damping_times,
     linear_response,
     predict,
     simulate,
@@ -25,7 +26,7 @@ from nutation_sim.report.comparison import (
     linear_state_response,
     transient_skip,
 )
-from nutation_sim.report.tuning import slowest_time_grid, tune, y_max_linear_grid
+from nutation_sim.report.tuning import slowest_times, tune, y_max_linear
 
 SPIN_TABLE = (
     Path(__file__).resolve().parents[2]
@@ -106,19 +107,10 @@ def test_compare_telemetry_two_mode_fit(table: DamperParameters, model: str) -> 
     json.dumps(c.to_dict(), allow_nan=False)
 
 
-def test_y_max_linear_grid(table: DamperParameters) -> None:
+def test_y_max_linear(table: DamperParameters) -> None:
     for model in ("paper", "coupled"):
         g = dynamic_groups(table, model)
-        grid = y_max_linear_grid(
-            g.spin_rate,
-            g.inertia_ratio,
-            g.mass_ratio,
-            np.array([g.frequency_ratio, 0.9]),
-            g.damping_ratio,
-            slider_offset=g.slider_offset,
-            initial_r=0.3,
-            model=model,
-        )
+        grid = y_max_linear(g.replace(frequency_ratio=np.array([g.frequency_ratio, 0.9])), 0.3)
         t = np.linspace(0.0, 20.0, 400001)
         exact = float(np.max(np.abs(linear_response(table, t, 0.3, model).y)))
         assert grid[0] == pytest.approx(exact, rel=2e-3)
@@ -127,9 +119,9 @@ def test_y_max_linear_grid(table: DamperParameters) -> None:
 
 def test_slowest_root_time_bounds_t_hat() -> None:
     f, lam = np.meshgrid(np.linspace(1.0, 1.5, 40), np.linspace(0.05, 1.5, 40))
-    args = (18.85, 1.2, 1.35e-2, f, lam)
-    slow = slowest_time_grid(*args)
-    t_hat = damping_time_grid(*args)
+    groups = DynamicGroups.of(18.85, 1.2, 1.35e-2, f, lam)
+    slow = slowest_times(groups)
+    t_hat = damping_times(groups)
     both = np.isfinite(t_hat)
     assert np.all(slow[both] >= t_hat[both] * (1 - 1e-12))
     assert np.any(slow[both] > 1.2 * t_hat[both])  # the two differ near the optimum

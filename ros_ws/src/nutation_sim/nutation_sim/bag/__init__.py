@@ -24,60 +24,27 @@ This is the whole public API. The types these functions return (``TopicInfo``,
 ``BagMessage``, ``RecoveryReport``, ``RunInfo``...) live in the
 modules that define them; ``_mcap`` (the MCAP records, file writer and file
 reader) is internal.
-
-The names are imported from their modules on first use: a process that only
-writes bags does not load the reader, the recovery or the info code.
 """
 
-from __future__ import annotations
-
-import importlib
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from nutation_sim.bag.errors import (
-        BagCorruptError,
-        BagError,
-        BagExistsError,
-        BagMetadataError,
-        BagNotFoundError,
-        BagTruncatedError,
-        BagUsageError,
-        BagWriteError,
-        UnknownTypeError,
-        UnsupportedStorageError,
-    )
-    from nutation_sim.bag.info import BagInfo, bag_info
-    from nutation_sim.bag.qos import Qos
-    from nutation_sim.bag.reader import BagReader
-    from nutation_sim.bag.recover import recover_bag
-    from nutation_sim.bag.runinfo import read_run_info, write_run_info
-    from nutation_sim.bag.schemas import SchemaStore, normalize_type_name
-    from nutation_sim.bag.writer import BagWriter
-
-#: Public name -> the submodule that defines it.
-_EXPORTS = {
-    "BagCorruptError": "errors",
-    "BagError": "errors",
-    "BagExistsError": "errors",
-    "BagMetadataError": "errors",
-    "BagNotFoundError": "errors",
-    "BagTruncatedError": "errors",
-    "BagUsageError": "errors",
-    "BagWriteError": "errors",
-    "UnknownTypeError": "errors",
-    "UnsupportedStorageError": "errors",
-    "BagInfo": "info",
-    "bag_info": "info",
-    "Qos": "qos",
-    "BagReader": "reader",
-    "recover_bag": "recover",
-    "read_run_info": "runinfo",
-    "write_run_info": "runinfo",
-    "SchemaStore": "schemas",
-    "normalize_type_name": "schemas",
-    "BagWriter": "writer",
-}
+from nutation_sim.bag.errors import (
+    BagCorruptError,
+    BagError,
+    BagExistsError,
+    BagMetadataError,
+    BagNotFoundError,
+    BagTruncatedError,
+    BagUsageError,
+    BagWriteError,
+    UnknownTypeError,
+    UnsupportedStorageError,
+)
+from nutation_sim.bag.info import BagInfo, bag_info
+from nutation_sim.bag.qos import Qos
+from nutation_sim.bag.reader import BagReader
+from nutation_sim.bag.recover import recover_bag
+from nutation_sim.bag.runinfo import read_run_info, write_run_info
+from nutation_sim.bag.schemas import SchemaStore, normalize_type_name
+from nutation_sim.bag.writer import BagWriter
 
 __all__ = [
     "BagCorruptError",
@@ -101,17 +68,3 @@ __all__ = [
     "recover_bag",
     "write_run_info",
 ]
-
-
-def __getattr__(name: str) -> Any:
-    """Import the submodule that defines ``name`` on first use (PEP 562)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})

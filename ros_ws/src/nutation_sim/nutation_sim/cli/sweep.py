@@ -8,7 +8,8 @@ the curves is ``--x`` (default: the frequency ratio when it is swept) and every
 combination of the other swept values is one curve, like the paper's Figs. 3-5.
 
 The values come from one vectorised root computation per chunk of points
-(:func:`nutation_sim.core.damping_time_grid`), never from a loop over points;
+(:func:`nutation_sim.core.damping_times` of the chunk's
+:class:`~nutation_sim.core.DynamicGroups`), never from a loop over points;
 ``--chunk-size`` bounds the memory and a progress bar goes to stderr when it is a
 terminal (``--quiet`` silences it).
 
@@ -32,7 +33,12 @@ from typing import Any, TextIO
 import numpy as np
 
 from nutation_sim.cli.predict import add_parameter_arguments, parameters_from_args
-from nutation_sim.core.analytic import approx_damping_time, damping_time_grid, dynamic_groups
+from nutation_sim.core.analytic import (
+    DynamicGroups,
+    approx_damping_time,
+    damping_times,
+    dynamic_groups,
+)
 from nutation_sim.core.serialise import finite_or_none
 from nutation_sim.errors import NutationSimError, ParameterError
 
@@ -181,13 +187,19 @@ def run_sweep(
 ) -> SweepResult:
     """Evaluate t_hat (exact roots) and the paper's F/2 approximation on the grid.
 
-    ``axes`` must hold every group of :data:`ORDER` (single values for fixed ones).
+    ``axes`` must hold every group of :data:`ORDER` (single values for fixed ones);
+    ``iz_ratio`` is Iz/Iy [1] and ``model`` 'paper' or 'coupled'. t_hat [s] is inf
+    where the design is unstable or undamped; t_hat_approx [s] is nan where the
+    paper's F/2 does not apply.
+
+    Raises:
+        ParameterError: more than :data:`MAX_POINTS` points, a group out of its range
+            or an unknown model.
     """
     shape = tuple(a.values.size for a in axes)
     total = int(np.prod(shape))
     if total > MAX_POINTS:
         raise ParameterError(f"{total} points requested; at most {MAX_POINTS}")
-    by_name = {a.name: a for a in axes}
     t_hat = np.empty(total)
     approx = np.empty(total)
     started = time.monotonic()
@@ -195,13 +207,12 @@ def run_sweep(
         hi = min(lo + chunk_size, total)
         index = np.unravel_index(np.arange(lo, hi), shape)
         cols = {a.name: a.values[i] for a, i in zip(axes, index, strict=True)}
-        args = [cols[name] for name in ORDER]
-        t_hat[lo:hi] = damping_time_grid(*args, model=model, iz_ratio=iz_ratio)
+        groups = DynamicGroups.of(*[cols[name] for name in ORDER], iz_ratio=iz_ratio, model=model)
+        t_hat[lo:hi] = damping_times(groups)
         # The paper's F/2 describes only a major-axis spinner (sigma > 1) with Iz = Iy.
-        approx[lo:hi] = np.where(cols["inertia_ratio"] > 1.0, approx_damping_time(*args), math.nan)
+        approx[lo:hi] = np.where(cols["inertia_ratio"] > 1.0, approx_damping_time(groups), math.nan)
         if progress is not None:
             _progress(progress, hi, total, started)
-    del by_name
     sigmas = next(a.values for a in axes if a.name == "inertia_ratio")
     not_applicable = _approx_not_applicable(iz_ratio, sigmas)
     if not math.isclose(iz_ratio, 1.0, rel_tol=1e-12):

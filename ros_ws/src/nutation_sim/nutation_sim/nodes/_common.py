@@ -94,11 +94,16 @@ class _Shutdown:
     def __init__(self) -> None:
         self.phase = "starting"
         self.received: list[tuple[str, str]] = []  # (signal name, phase)
+        #: Wakes the spinning executor (a guard condition's trigger) while it spins.
+        self.wake: Callable[[], None] | None = None
 
     def on_signal(self, signum: int, _frame: object) -> None:
-        # Only records: a handler that raised (KeyboardInterrupt) or printed could
-        # interrupt a half-written bag or a buffered write to stderr.
+        # Only records, and wakes the executor: a handler that raised
+        # (KeyboardInterrupt) or printed could interrupt a half-written bag or a
+        # buffered write to stderr.
         self.received.append((signal.Signals(signum).name, self.phase))
+        if self.wake is not None:
+            self.wake()
 
     def __bool__(self) -> bool:
         return bool(self.received)
@@ -120,14 +125,21 @@ def _first_line(exc: BaseException) -> str:
 
 
 def _spin(node: Node, shutdown: _Shutdown) -> None:
+    """Spin ``node`` until a stop signal or its context's shutdown. A signal triggers
+    a guard condition of the node, so that ``spin_once`` returns with it at once
+    rather than waiting in the executor for other work or its timeout."""
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
+    guard = node.create_guard_condition(lambda: None)
+    shutdown.wake = guard.trigger
     try:
         while not shutdown and node.context.ok():
             executor.spin_once(timeout_sec=0.1)
     except ExternalShutdownException:
         pass
     finally:
+        shutdown.wake = None
+        node.destroy_guard_condition(guard)
         executor.remove_node(node)
 
 

@@ -23,6 +23,15 @@ from nutation_sim.errors import NutationSimError, ParameterError
 from nutation_sim.nodes._parameters import Param
 from nutation_sim.suite.msgfill import fill_imu, init_imu
 
+
+def _per_axis(prefix: str, what: str, unit: str, bound: float) -> tuple[Param, ...]:
+    """``prefix.x``, ``.y``, ``.z``: float parameters, default 0, within +-``bound``
+    [``unit``], described as ``what`` followed by the axis."""
+    return tuple(
+        Param(f"{prefix}.{a}", 0.0, f"{what}{a} [{unit}]", range=(-bound, bound)) for a in "xyz"
+    )
+
+
 #: imu.* parameters of the flight-like gyro and the accelerometer (units in brackets).
 IMU_PARAMETERS = (
     Param(
@@ -31,9 +40,7 @@ IMU_PARAMETERS = (
         "Gyro white-noise density [rad/s/sqrt(Hz)]",
         range=(0.0, 10.0),
     ),
-    Param("imu.gyro_bias.x", 0.0, "Gyro bias about x [rad/s]", range=(-10.0, 10.0)),
-    Param("imu.gyro_bias.y", 0.0, "Gyro bias about y [rad/s]", range=(-10.0, 10.0)),
-    Param("imu.gyro_bias.z", 0.0, "Gyro bias about z [rad/s]", range=(-10.0, 10.0)),
+    *_per_axis("imu.gyro_bias", "Gyro bias about ", "rad/s", 10.0),
     Param(
         "imu.bias_instability",
         0.0,
@@ -52,9 +59,7 @@ IMU_PARAMETERS = (
         "Gyro rate random walk [rad/s^2/sqrt(Hz)]",
         range=(0.0, 1.0),
     ),
-    Param("imu.scale_factor.x", 0.0, "Gyro scale-factor error about x [ppm]", range=(-1e5, 1e5)),
-    Param("imu.scale_factor.y", 0.0, "Gyro scale-factor error about y [ppm]", range=(-1e5, 1e5)),
-    Param("imu.scale_factor.z", 0.0, "Gyro scale-factor error about z [ppm]", range=(-1e5, 1e5)),
+    *_per_axis("imu.scale_factor", "Gyro scale-factor error about ", "ppm", 1e5),
     Param(
         "imu.misalignment",
         [0.0] * 9,
@@ -94,9 +99,7 @@ IMU_PARAMETERS = (
         "Publish the specific force at imu.position in linear_acceleration (else the "
         "field is marked absent, REP 145)",
     ),
-    Param("imu.position.x", 0.0, "IMU mounting point, body x [m]", range=(-1e3, 1e3)),
-    Param("imu.position.y", 0.0, "IMU mounting point, body y [m]", range=(-1e3, 1e3)),
-    Param("imu.position.z", 0.0, "IMU mounting point, body z [m]", range=(-1e3, 1e3)),
+    *_per_axis("imu.position", "IMU mounting point, body ", "m", 1e3),
 )
 IMU_NAMES = frozenset(p.name for p in IMU_PARAMETERS)
 _RESTART_SEED_STRIDE = 1_000_003  # a gyro restart's seed: seed + k * stride

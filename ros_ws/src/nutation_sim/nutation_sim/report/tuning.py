@@ -40,12 +40,9 @@ __all__ = [
     "AMPLITUDE_METHODS",
     "OBJECTIVES",
     "TuneResult",
-    "slowest_time_grid",
     "slowest_times",
     "tune",
-    "y_max_approx_grid",
     "y_max_linear",
-    "y_max_linear_grid",
     "y_max_paper",
 ]
 
@@ -72,30 +69,6 @@ def slowest_times(groups: DynamicGroups) -> FloatArray:
     return out
 
 
-def slowest_time_grid(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    mass_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-    *,
-    model: str = "paper",
-    iz_ratio: float = 1.0,
-) -> FloatArray:
-    """:func:`slowest_times` of the groups given one by one (broadcast together) [s]."""
-    return slowest_times(
-        DynamicGroups.of(
-            spin_rate,
-            inertia_ratio,
-            mass_ratio,
-            frequency_ratio,
-            damping_ratio,
-            iz_ratio=iz_ratio,
-            model=model,
-        )
-    )
-
-
 def y_max_paper(groups: DynamicGroups, initial_r: float) -> FloatArray:
     """The paper's y_max ~ r0 a (p + Omega)/(2 lambda omega_n Omega) [m] over the
     groups' broadcast shape (a = ``groups.slider_offset``); inf where lambda Omega <= 0."""
@@ -106,22 +79,6 @@ def y_max_paper(groups: DynamicGroups, initial_r: float) -> FloatArray:
             abs(initial_r) * groups.slider_offset * (p + omega) / (2.0 * lam * f * p * omega)
         )
     return np.where(lam * omega > 0, out, np.inf)
-
-
-def y_max_approx_grid(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-    *,
-    slider_offset: float,
-    initial_r: float,
-) -> FloatArray:
-    """:func:`y_max_paper` of the groups given one by one (broadcast together) [m]."""
-    groups = DynamicGroups.of(
-        spin_rate, inertia_ratio, 0.0, frequency_ratio, damping_ratio, slider_offset=slider_offset
-    )
-    return y_max_paper(groups, initial_r)
 
 
 def y_max_linear(groups: DynamicGroups, initial_r: float, *, chunk: int = 2048) -> FloatArray:
@@ -143,33 +100,6 @@ def y_max_linear(groups: DynamicGroups, initial_r: float, *, chunk: int = 2048) 
         out[lo:hi] = _y_max_chunk(part, abs(initial_r))
     result: FloatArray = out.reshape(shape)
     return result
-
-
-def y_max_linear_grid(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    mass_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-    *,
-    slider_offset: float,
-    initial_r: float,
-    model: str = "paper",
-    iz_ratio: float = 1.0,
-    chunk: int = 2048,
-) -> FloatArray:
-    """:func:`y_max_linear` of the groups given one by one (broadcast together) [m]."""
-    groups = DynamicGroups.of(
-        spin_rate,
-        inertia_ratio,
-        mass_ratio,
-        frequency_ratio,
-        damping_ratio,
-        iz_ratio=iz_ratio,
-        model=model,
-        slider_offset=slider_offset,
-    )
-    return y_max_linear(groups, initial_r, chunk=chunk)
 
 
 def _y_max_chunk(groups: DynamicGroups, r0: float) -> FloatArray:
@@ -483,7 +413,7 @@ def tune(
 
     ``objective``: 'slowest' (default) minimises ln(10)/|Re| of the slowest root of
     all four, 'nutation' the t_hat of the root nearest i Omega (what ``predict``
-    reports; see :func:`slowest_time_grid` for why it can mislead an optimiser).
+    reports; see :func:`slowest_times` for why it can mislead an optimiser).
     ``base`` supplies everything but K and c (its own K and c are ignored).
 
     Raises:

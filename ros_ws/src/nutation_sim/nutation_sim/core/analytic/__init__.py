@@ -50,13 +50,10 @@ from nutation_sim.core.analytic.response import (
     spin_axis_final_offset_linear,
 )
 from nutation_sim.core.analytic.roots import (
-    characteristic_roots,
-    damping_time_grid,
     damping_times,
     linear_roots,
     nutation_roots,
     quartic_coefficients,
-    state_matrices,
     state_matrix,
 )
 
@@ -68,10 +65,8 @@ __all__ = [
     "Prediction",
     "approx_damping_factor",
     "approx_damping_time",
-    "characteristic_roots",
     "compare_models",
     "damping_time",
-    "damping_time_grid",
     "damping_times",
     "dynamic_groups",
     "final_offset_angle",
@@ -86,7 +81,6 @@ __all__ = [
     "quartic_coefficients",
     "spin_axis_displacement",
     "spin_axis_final_offset_linear",
-    "state_matrices",
     "state_matrix",
     "y_max_approx",
 ]

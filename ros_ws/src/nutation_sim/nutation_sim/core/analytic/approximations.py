@@ -24,21 +24,16 @@ __all__ = [
 ]
 
 
-def approx_damping_factor(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    mass_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-) -> FloatArray:
-    """The paper's approximate F/2 [1/s] (r ~ r0 exp(-F t/2) cos Omega t):
+def approx_damping_factor(groups: DynamicGroups) -> FloatArray:
+    """The paper's approximate F/2 [1/s] (r ~ r0 exp(-F t/2) cos Omega t) over the
+    groups' broadcast shape:
 
     F/2 = mu lambda w sigma (sigma-1) [1 + (sigma-1)^2]
           / {[f^2 - 1 - (sigma-1)^2]^2 + 4 lambda^2 f^2 (sigma-1)^2},  f = w/p.
 
-    Args (broadcast together): p [rad/s], sigma, mu, omega_n/p, lambda [1].
+    The paper's formula whatever ``groups.model`` (``iz_ratio`` does not enter it);
+    nan or inf where the denominator vanishes.
     """
-    groups = DynamicGroups.of(spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio)
     p, sigma, mu, f, lam, _ = groups.broadcast()
     s1 = sigma - 1.0
     num = mu * lam * f * p * sigma * s1 * (1.0 + s1**2)
@@ -48,17 +43,10 @@ def approx_damping_factor(
     return out
 
 
-def approx_damping_time(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    mass_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-) -> FloatArray:
-    """t_hat_approx = ln(10) / (F/2) [s]; inf where F/2 <= 0."""
-    half_f = approx_damping_factor(
-        spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio
-    )
+def approx_damping_time(groups: DynamicGroups) -> FloatArray:
+    """t_hat_approx = ln(10) / (F/2) [s] of :func:`approx_damping_factor`; inf where
+    F/2 <= 0."""
+    half_f = approx_damping_factor(groups)
     with np.errstate(divide="ignore", invalid="ignore"):
         out: FloatArray = np.where(half_f > 0.0, LN10 / half_f, np.inf)
     return out
@@ -89,11 +77,7 @@ def spin_axis_displacement(
     g = dynamic_groups(params, "paper")
     p, omega = float(g.spin_rate), float(g.nutation_frequency)
     if decay_rate is None:
-        decay_rate = float(
-            approx_damping_factor(
-                p, g.inertia_ratio, g.mass_ratio, g.frequency_ratio, g.damping_ratio
-            )
-        )
+        decay_rate = float(approx_damping_factor(g))
     times = np.asarray(t, dtype=np.float64)
     out: NDArray[np.complex128] = (initial_r / (p + omega)) * (
         np.exp((-decay_rate + 1j * (p + omega)) * times) - 1.0

@@ -140,11 +140,7 @@ def _paper_terms(
     """(t_hat_approx [s], y_max_approx [m], r0/(p + Omega) [rad]) from the paper's
     formulas; each None where it does not exist."""
     g = dynamic_groups(params, "paper")
-    approx = float(
-        approx_damping_time(
-            g.spin_rate, g.inertia_ratio, g.mass_ratio, g.frequency_ratio, g.damping_ratio
-        )
-    )
+    approx = float(approx_damping_time(g))
     if initial_r is None:
         return (approx if math.isfinite(approx) else None), None, None
     y_max = y_max_approx(params, float(initial_r))

@@ -55,7 +55,7 @@ def _paper_residues(
     g = dynamic_groups(params, "paper")
     p, w, mu, lam = g.spin_rate, g.omega_n, g.mass_ratio, g.damping_ratio
     omega = g.nutation_frequency
-    coeffs = quartic_coefficients(p, g.inertia_ratio, mu, g.frequency_ratio, lam)
+    coeffs = quartic_coefficients(g)
     s = roots
     d_delta = ((4.0 * s + 3.0 * coeffs[1]) * s + 2.0 * coeffs[2]) * s + coeffs[3]
     numer = s**2 + 2.0 * lam * w * (1.0 + mu) * s + w**2 * (1.0 + mu) - p**2
@@ -123,7 +123,7 @@ def spin_axis_final_offset_linear(params: DamperParameters, initial_r: float) ->
         g.nutation_frequency,
     )
     s = -1j * p
-    coeffs = quartic_coefficients(p, g.inertia_ratio, mu, g.frequency_ratio, lam)
+    coeffs = quartic_coefficients(g)
     delta = np.polyval(coeffs, s)
     numer = s**2 + 2.0 * lam * w * (1.0 + mu) * s + w**2 * (1.0 + mu) - p**2
     return float(abs(initial_r * (-omega * numer + 1j * s * numer) / delta))

@@ -28,29 +28,22 @@ from numpy.typing import ArrayLike
 from nutation_sim.core.analytic.groups import LN10, ComplexArray, DynamicGroups, FloatArray
 
 __all__ = [
-    "characteristic_roots",
-    "damping_time_grid",
     "damping_times",
     "linear_roots",
     "nutation_roots",
     "quartic_coefficients",
     "roots_and_nutation",
-    "state_matrices",
     "state_matrix",
 ]
 
 
-def _paper_groups(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    mass_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-) -> DynamicGroups:
-    return DynamicGroups.of(spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio)
+def quartic_coefficients(groups: DynamicGroups) -> FloatArray:
+    """Coefficients [1, c3, c2, c1, c0] of the paper's Delta(s) over the groups'
+    broadcast shape, shape (..., 5).
 
-
-def _quartic(groups: DynamicGroups) -> FloatArray:
+    The paper's quartic whatever ``groups.model`` (``iz_ratio`` does not enter it).
+    Returns: c3 [1/s], c2 [1/s^2], c1 [1/s^3], c0 [1/s^4] after the leading 1.
+    """
     p, sigma, mu, f, lam, _ = groups.broadcast()
     w = f * p
     omega = p * (sigma - 1.0)
@@ -61,23 +54,6 @@ def _quartic(groups: DynamicGroups) -> FloatArray:
     out[..., 3] = 2.0 * lam * w * (omega**2 - omega * p * mu)
     out[..., 4] = omega**2 * (w**2 - p**2) - omega * p * mu * w**2
     return out
-
-
-def quartic_coefficients(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    mass_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-) -> FloatArray:
-    """Coefficients [1, c3, c2, c1, c0] of the paper's Delta(s), shape (..., 5).
-
-    Args (broadcast together): p [rad/s], sigma, mu, omega_n/p, lambda [1].
-    Returns: c3 [1/s], c2 [1/s^2], c1 [1/s^3], c0 [1/s^4] after the leading 1.
-    """
-    return _quartic(
-        _paper_groups(spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio)
-    )
 
 
 def _polish(coeffs: FloatArray, roots: ComplexArray, iterations: int = 2) -> ComplexArray:
@@ -98,7 +74,7 @@ def _polish(coeffs: FloatArray, roots: ComplexArray, iterations: int = 2) -> Com
 
 
 def _quartic_roots(groups: DynamicGroups) -> ComplexArray:
-    coeffs = _quartic(groups)
+    coeffs = quartic_coefficients(groups)
     companion = np.zeros((*coeffs.shape[:-1], 4, 4))
     companion[..., 0, :] = -coeffs[..., 1:]
     companion[..., 1, 0] = 1.0
@@ -108,20 +84,6 @@ def _quartic_roots(groups: DynamicGroups) -> ComplexArray:
     roots = _polish(coeffs, roots)
     out: ComplexArray = np.sort_complex(roots)
     return out
-
-
-def characteristic_roots(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    mass_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-) -> ComplexArray:
-    """Roots of the paper's Delta(s), shape (..., 4) [1/s + i rad/s], sorted by
-    real part then imaginary part. One stacked companion-matrix eigvals call."""
-    return _quartic_roots(
-        _paper_groups(spin_rate, inertia_ratio, mass_ratio, frequency_ratio, damping_ratio)
-    )
 
 
 def state_matrix(groups: DynamicGroups) -> FloatArray:
@@ -149,30 +111,6 @@ def state_matrix(groups: DynamicGroups) -> FloatArray:
     A[..., 3, 2] = -(w**2 - p**2) - reta
     A[..., 3, 3] = -2.0 * lam * w - retad
     return A
-
-
-def state_matrices(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    mass_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-    *,
-    model: str = "paper",
-    iz_ratio: ArrayLike = 1.0,
-) -> FloatArray:
-    """:func:`state_matrix` of the groups given one by one (broadcast together)."""
-    return state_matrix(
-        DynamicGroups.of(
-            spin_rate,
-            inertia_ratio,
-            mass_ratio,
-            frequency_ratio,
-            damping_ratio,
-            iz_ratio=iz_ratio,
-            model=model,
-        )
-    )
 
 
 def linear_roots(groups: DynamicGroups) -> ComplexArray:
@@ -251,31 +189,3 @@ def damping_times(groups: DynamicGroups, *, require_stable: bool = True) -> Floa
         t_hat = np.where(unstable, np.inf, t_hat)
     out: FloatArray = np.where(np.isnan(alpha), np.nan, t_hat)
     return out
-
-
-def damping_time_grid(
-    spin_rate: ArrayLike,
-    inertia_ratio: ArrayLike,
-    mass_ratio: ArrayLike,
-    frequency_ratio: ArrayLike,
-    damping_ratio: ArrayLike,
-    *,
-    model: str = "paper",
-    iz_ratio: ArrayLike = 1.0,
-    require_stable: bool = True,
-) -> FloatArray:
-    """:func:`damping_times` of the groups given one by one [s].
-
-    Args: p [rad/s], sigma, mu, omega_n/p, lambda [1], broadcast together; ``model``
-    'paper' (quartic) or 'coupled' (its linearisation); ``iz_ratio`` Iz/Iy (coupled).
-    """
-    groups = DynamicGroups.of(
-        spin_rate,
-        inertia_ratio,
-        mass_ratio,
-        frequency_ratio,
-        damping_ratio,
-        iz_ratio=iz_ratio,
-        model=model,
-    )
-    return damping_times(groups, require_stable=require_stable)

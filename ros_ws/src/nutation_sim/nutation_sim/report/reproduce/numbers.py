@@ -14,10 +14,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from nutation_sim.core.analytic import (
+    DynamicGroups,
     approx_damping_time,
-    characteristic_roots,
-    damping_time_grid,
+    damping_times,
     linear_response,
+    linear_roots,
     linear_state_matrix,
     nutation_root,
     predict,
@@ -104,6 +105,18 @@ class InverseTransforms:
     r_small: float  #: the small r0 of the nonlinear run [rad/s]
 
 
+def _paper_groups(groups: dict[str, float]) -> DynamicGroups:
+    """The paper's model's :class:`DynamicGroups` of a
+    :meth:`DamperParameters.to_groups` dict."""
+    return DynamicGroups.of(
+        groups["spin_rate"],
+        groups["inertia_ratio"],
+        groups["mass_ratio"],
+        groups["frequency_ratio"],
+        groups["damping_ratio"],
+    )
+
+
 def _laplace_matrix(P: DamperParameters, s: complex) -> np.ndarray:
     """The paper's transformed equations in (q*, r*, y*), SI, exactly as printed."""
     m, a, k, iy = P.slider_mass, P.slider_offset, P.slider_stiffness, P.inertia_transverse
@@ -172,15 +185,8 @@ def quartic_errors(sets: int = 40, seed: int = 6) -> QuarticErrors:
     coeff_err = printed_err = cramer_err = eig_err = 0.0
     for _ in range(sets):
         P = _random_parameters(rng)
-        g = P.to_groups()
-        groups = (
-            g["spin_rate"],
-            g["inertia_ratio"],
-            g["mass_ratio"],
-            g["frequency_ratio"],
-            g["damping_ratio"],
-        )
-        c = quartic_coefficients(*groups)
+        groups = _paper_groups(P.to_groups())
+        c = quartic_coefficients(groups)
         scale = P.spin_rate
         nodes = scale * np.exp(2j * np.pi * np.arange(5) / 5)
         dets = np.array([np.linalg.det(_laplace_matrix(P, s)) for s in nodes])
@@ -192,7 +198,7 @@ def quartic_errors(sets: int = 40, seed: int = 6) -> QuarticErrors:
             e_printed, e_cramer = _cramer_errors(P, c, s)
             printed_err = max(printed_err, e_printed)
             cramer_err = max(cramer_err, e_cramer)
-        roots = characteristic_roots(*groups)
+        roots = linear_roots(groups)
         ev = np.sort_complex(np.linalg.eigvals(linear_state_matrix(P, "paper")))
         eig_err = max(eig_err, float(np.max(np.abs(roots - ev)) / np.max(np.abs(roots))))
     return QuarticErrors(coeff_err, printed_err, cramer_err, eig_err)
@@ -244,20 +250,19 @@ class FHalf:
 
 def f_half_deviation(case: SpinTableCase) -> FHalf:
     """F/2 against the exact t_hat for mu 6.46e-4 at p = 8.79 rad/s and for the table."""
-    g = case.groups
     f = np.linspace(1.0, 1.6, 601)
-    th = damping_time_grid(P_FIGS[0], SIGMA, MU_FIGS, f, LAMBDA)
-    ta = approx_damping_time(P_FIGS[0], SIGMA, MU_FIGS, f, LAMBDA)
+    figs = DynamicGroups.of(P_FIGS[0], SIGMA, MU_FIGS, f, LAMBDA)
+    th = damping_times(figs)
+    ta = approx_damping_time(figs)
     ok = np.isfinite(th)
     dev = ta[ok] / th[ok] - 1.0
-    table = (g["spin_rate"], g["inertia_ratio"], g["mass_ratio"], f, g["damping_ratio"])
-    th_t = damping_time_grid(*table)
-    ta_t = approx_damping_time(*table)
+    table = _paper_groups(case.groups).replace(frequency_ratio=f)
+    th_t = damping_times(table)
+    ta_t = approx_damping_time(table)
     ok_t = np.isfinite(th_t)
-    f_low = np.linspace(0.9, 0.999, 50)
+    low = figs.replace(frequency_ratio=np.linspace(0.9, 0.999, 50))
     unstable_but_approx = bool(
-        np.all(np.isinf(damping_time_grid(P_FIGS[0], SIGMA, MU_FIGS, f_low, LAMBDA)))
-        and np.all(np.isfinite(approx_damping_time(P_FIGS[0], SIGMA, MU_FIGS, f_low, LAMBDA)))
+        np.all(np.isinf(damping_times(low))) and np.all(np.isfinite(approx_damping_time(low)))
     )
     return FHalf(
         f=f,
@@ -327,7 +332,7 @@ def design_curves() -> DesignCurves:
     curves, rows, t_p = [], [], []
     opt_ok = True
     for p in P_FIGS:
-        th = damping_time_grid(p, SIGMA, MU_FIGS, f, LAMBDA)
+        th = damping_times(DynamicGroups.of(p, SIGMA, MU_FIGS, f, LAMBDA))
         i = int(np.argmin(np.where(np.isfinite(th), th, np.inf)))
         f_opt, t_min = float(f[i]), float(th[i])
         t12 = float(th[np.argmin(np.abs(f - 1.2))])
@@ -354,7 +359,7 @@ def mu_scaling(case: SpinTableCase) -> MuScaling:
     at the spin table's mu."""
     mu_table = case.groups["mass_ratio"]
     mus = np.geomspace(1e-6, 3e-2, 40)
-    prod = damping_time_grid(P_FIGS[0], SIGMA, mus, 1.1, LAMBDA) * mus
+    prod = damping_times(DynamicGroups.of(P_FIGS[0], SIGMA, mus, 1.1, LAMBDA)) * mus
     small = mus <= 1e-3
     spread = float((np.max(prod[small]) - np.min(prod[small])) / np.min(prod[small]))
     at_table = float(prod[np.argmin(np.abs(mus - mu_table))] / prod[0] - 1.0)
@@ -366,7 +371,7 @@ def sigma_optima() -> list[tuple[float, float]]:
     sig_opt = []
     for sig in (1.1, 1.5, 2.0):
         ff = np.linspace(1.0, 2.0, 2001)
-        tt = damping_time_grid(P_FIGS[0], sig, MU_FIGS, ff, LAMBDA)
+        tt = damping_times(DynamicGroups.of(P_FIGS[0], sig, MU_FIGS, ff, LAMBDA))
         sig_opt.append((sig, float(ff[int(np.argmin(np.where(np.isfinite(tt), tt, np.inf)))])))
     return sig_opt
 
@@ -398,12 +403,10 @@ def _pinned_fraction(tr: Telemetry, late: np.ndarray) -> float:
 def unstable(case: SpinTableCase, r0: float = 0.05) -> Unstable:
     """Roots for omega_n/p < 1 at the table's groups, and 10 s runs at omega_n/p = 0.9
     (both models) and at the table's own value."""
-    g = case.groups
+    table = _paper_groups(case.groups)
     roots_pos = []
     for f in (0.5, 0.8, 0.9, 0.95, 0.99):
-        roots = characteristic_roots(
-            g["spin_rate"], g["inertia_ratio"], g["mass_ratio"], f, g["damping_ratio"]
-        )
+        roots = linear_roots(table.replace(frequency_ratio=f))
         real_positive = bool(np.any((roots.real > 0) & (np.abs(roots.imag) < 1e-9)))
         roots_pos.append((f, float(np.max(roots.real)), real_positive))
     P_bad = case.with_groups(frequency_ratio=0.9)
@@ -598,8 +601,9 @@ def model_curves() -> ModelCurves:
     first_order = 1.0 + 2.0 * (sigmas - 1.0) / (1.0 + (sigmas - 1.0) ** 2)
     ratios, rows = [], []
     for mu in mus:
-        tp = damping_time_grid(8.79, sigmas, mu, 1.1, LAMBDA, model="paper")
-        tc = damping_time_grid(8.79, sigmas, mu, 1.1, LAMBDA, model="coupled")
+        paper = DynamicGroups.of(8.79, sigmas, mu, 1.1, LAMBDA, model="paper")
+        tp = damping_times(paper)
+        tc = damping_times(paper.replace(model="coupled"))
         ratio = tp / tc  # = alpha_coupled / alpha_paper
         ratios.append(ratio)
         for s in (1.2, 1.5, 2.0):
