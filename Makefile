@@ -16,7 +16,7 @@ ENV := source scripts/env.sh $(ROS) >/dev/null &&
 ifeq ($(ROS),kilted)
 MYPY_ARGS :=
 else
-MYPY_ARGS := --exclude 'nutation_sim/(nodes/|demo\.py)'
+MYPY_ARGS := --exclude 'nutation_sim/(nodes/|orchestration/demo\.py)'
 endif
 PYTEST_ARGS ?=
 # pytest-xdist: the ROS tests on one worker, one at a time (tests/conftest.py groups

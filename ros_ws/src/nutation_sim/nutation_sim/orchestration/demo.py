@@ -120,7 +120,8 @@ def _start_run(session: GraphSession, settings: DemoSettings, impulse_z: float) 
     reply = session.call(node.create_client(ApplyImpulse, "apply_impulse"), request, limit)
     if not reply.success:
         raise OrchestrationError(f"the impulse was refused: {reply.message}")
-    paused = Parameter("paused", value=False).to_parameter_msg()
+    # (Jazzy's rclpy leaves Parameter unannotated; Kilted's annotates it.)
+    paused = Parameter("paused", value=False).to_parameter_msg()  # type: ignore[no-untyped-call, unused-ignore]
     unpause = SetParameters.Request(parameters=[paused])
     client = node.create_client(SetParameters, "dynamics/set_parameters")
     result = session.call(client, unpause, limit).results[0]
