@@ -147,6 +147,13 @@ def _estimate_summary(est: Any) -> dict[str, Any] | None:
     }
 
 
+def _stamp(msg: Any) -> float:
+    """A message's header stamp [s]; -inf for None."""
+    if msg is None:
+        return -math.inf
+    return float(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+
+
 def run_suite(settings: DemoSettings) -> dict[str, Any]:
     """Run dynamics, estimator and recorder; return what the demo saw over ROS.
 
@@ -160,7 +167,7 @@ def run_suite(settings: DemoSettings) -> dict[str, Any]:
     seen: dict[str, Any] = {"t": 0.0, "estimate": None, "states": 0}
 
     def on_state(msg: Any) -> None:
-        seen["t"] = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        seen["t"] = _stamp(msg)
         seen["states"] += 1
 
     def on_estimate(msg: Any) -> None:
@@ -179,10 +186,12 @@ def run_suite(settings: DemoSettings) -> dict[str, Any]:
                 lambda: seen["t"] >= settings.duration,
                 settings.timeout + 2 * wall,
             )
-            # Let the estimator publish once more at the final time.
-            last = seen["estimate"]
+            # The estimator stamps an estimate with its last sample's time: wait for
+            # one that has seen the whole run (under load it may lag the dynamics).
             session.spin_until(
-                "a final decay_estimate", lambda: seen["estimate"] is not last, settings.timeout
+                f"a decay_estimate of the samples up to t = {settings.duration} s",
+                lambda: _stamp(seen["estimate"]) >= settings.duration,
+                settings.timeout,
             )
         finally:
             # The dynamics first (no new data), then the recorder closes its bag.
