@@ -190,9 +190,12 @@ def _run(
     child = Child(argv) if sequence == "while_starting" else _start(argv)
     try:
         up = child.wait_catching() if sequence == "while_starting" else child.wait_for(ready)
-        if not up:
+        if not up:  # no signal was sent: say so, with what the child logged
+            stacks = _stacks(child.proc.pid) if child.proc.poll() is None else ""
+            child.proc.kill()
             child.finish()
-            return Outcome(name, sequence, spacing, -999, "not ready:\n" + child.stderr, bag)
+            text = f"not ready ({ready!r} never logged):\n{child.stderr}{stacks}"
+            return Outcome(name, sequence, spacing, -999, text, bag)
         child.signal_group(signal.SIGINT)
         time.sleep(spacing)  # the spacing under test, not a wait for something
         child.signal(signal.SIGTERM if sequence == "sigint_sigterm" else signal.SIGINT)
