@@ -25,7 +25,7 @@ PYTEST_JOBS ?= 2
 PYTEST_XDIST := $(if $(filter 0,$(PYTEST_JOBS)),,-n $(PYTEST_JOBS) --dist loadgroup)
 OUT ?= out
 
-.PHONY: setup setup-basilisk demo test lint typecheck pytest bench paper docker-test test-all-distros clean
+.PHONY: setup setup-basilisk ros2-tools demo test lint typecheck pytest bench paper docker-test test-all-distros clean
 
 # BASILISK=1 also installs the optional Basilisk extra (requirements/basilisk.txt).
 setup:
@@ -33,6 +33,21 @@ setup:
 
 setup-basilisk:
 	@bash scripts/setup.sh $(ROS) --basilisk
+
+# Upstream ros2cli and launch (`ros2 launch`, `ros2 run`, `ros2 topic`...), not on PyPI:
+# installed offline from the bundle beside the checkout into an ignored folder, for the
+# tests that drive the suite through them (tests/nodes/test_launch.py). Without the
+# bundle, those tests skip.
+ROS2_TOOLS := tools/ros2-tools$(SFX)
+ROS2_TOOLS_BUNDLE := ../shared/vendor/ros2-tools
+ros2-tools: setup
+	@if [ -f $(ROS2_TOOLS)/env.sh ]; then \
+	  echo "ros2-tools: installed in $(ROS2_TOOLS)"; \
+	elif [ -f $(ROS2_TOOLS_BUNDLE)/install.sh ]; then \
+	  $(ENV) bash $(ROS2_TOOLS_BUNDLE)/install.sh $(CURDIR)/$(VENV)/bin/python $(CURDIR)/$(ROS2_TOOLS); \
+	else \
+	  echo "ros2-tools: no bundle at $(ROS2_TOOLS_BUNDLE); the tests that need ros2 launch skip"; \
+	fi
 
 demo: setup
 	@$(ENV) python -m nutation_sim demo --out $(OUT)/demo
@@ -43,10 +58,10 @@ lint: setup
 typecheck: setup
 	@$(ENV) mypy $(MYPY_ARGS) ros_ws/src/nutation_sim/nutation_sim
 
-pytest: setup
+pytest: setup ros2-tools
 	@$(ENV) python -m pytest $(PYTEST_XDIST) $(PYTEST_ARGS)
 
-test: setup
+test: setup ros2-tools
 	@$(ENV) ruff check ros_ws/src tests benchmarks scripts studies
 	@$(ENV) ruff format --check ros_ws/src tests benchmarks scripts studies
 	@$(ENV) mypy $(MYPY_ARGS) ros_ws/src/nutation_sim/nutation_sim

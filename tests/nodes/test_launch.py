@@ -1,29 +1,21 @@
-"""The suite under ``launch`` itself: Ctrl-C ends every node cleanly.
+"""The suite under the real ``ros2 launch``: Ctrl-C ends every node cleanly.
 
-The launch file is run through launch's own Python API (``LaunchService`` with the
-installed ``suite.launch.py``, and ``suite.launch.xml`` where the XML front end is
-there) in a child process of its own process group, as ``ros2 launch`` would run it.
-Once every node is up, the group gets SIGINT (what a terminal's Ctrl-C does); launch
-then forwards its own SIGINT to each node. Every node must finish cleanly ("process
-has finished cleanly", not "process has died"), nothing may print a traceback, and
-the recorder's bag must be complete.
-
-launch and launch_ros come with a ROS 2 installation (or a source build); they are
-not on PyPI (``pip download launch`` fetches an unrelated Flowdas package without
-``LaunchService``, and there is no ``launch_ros`` at all; Debian's ``apt-cache search
-python3-launch`` has only launchpadlib). Without them the test is skipped with that
-reason; the launch files' structure is checked without launch in test_executables.py.
+``ros2 launch nutation_sim suite.launch.py`` (and ``suite.launch.xml``) runs with
+upstream ros2cli and launch, installed offline by ``make ros2-tools`` from the
+bundle in ``../shared/vendor/ros2-tools`` (they are not on PyPI), in a process group
+of its own. Once every node is up, the group gets SIGINT (what a terminal's Ctrl-C
+does); launch then sends its own SIGINT to each node. Every node must finish cleanly
+("process has finished cleanly", not "process has died"), nothing may print a
+traceback, and the recorder's bag must be complete. Without the tools the tests skip
+with the reason; under CI, with the bundle present, they fail instead.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import re
 import signal
 import subprocess
-import sys
-import textwrap
 import threading
 from pathlib import Path
 
@@ -33,54 +25,69 @@ from ament_index_python.packages import get_package_share_directory
 from nutation_sim.bag import bag_info
 
 REPETITIONS = 3
-
-
-def _launch_missing() -> str | None:
-    """Why launch's Python API cannot be used here, or None."""
-    not_on_pypi = "launch and launch_ros are not on PyPI; they come with a ROS 2 installation"
-    try:
-        import launch
-    except ImportError:
-        return f"launch is not importable ({not_on_pypi})"
-    if not hasattr(launch, "LaunchService"):
-        where = launch.__file__ or f"a namespace package in {list(launch.__path__)}"
-        return f"`import launch` finds {where}, not ROS 2's launch ({not_on_pypi})"
-    if importlib.util.find_spec("launch_ros") is None:
-        return f"launch_ros is not importable ({not_on_pypi})"
-    return None
-
-
-MISSING = _launch_missing()
-pytestmark = pytest.mark.skipif(MISSING is not None, reason=MISSING or "")
-
-_RUNNER = textwrap.dedent(
-    """
-    import sys
-    from launch import LaunchDescription, LaunchService
-    from launch.actions import IncludeLaunchDescription
-    from launch.launch_description_sources import AnyLaunchDescriptionSource
-
-    path, namespace, bag = sys.argv[1:4]
-    service = LaunchService(argv=[])
-    arguments = {"namespace": namespace, "record": "true", "bag": bag}
-    include = IncludeLaunchDescription(
-        AnyLaunchDescriptionSource(path), launch_arguments=arguments.items()
-    )
-    service.include_launch_description(LaunchDescription([include]))
-    sys.exit(service.run())
-    """
+REPO = Path(__file__).resolve().parents[2]
+VENDOR = REPO.parent / "shared" / "vendor" / "ros2-tools"
+_SUFFIX = (
+    ""
+    if os.environ.get("NUTATION_ROS_WHEELS", "kilted") == "kilted"
+    else ("-" + os.environ.get("NUTATION_ROS_WHEELS", ""))
 )
+#: Where ``make ros2-tools`` installs the upstream ros2cli and launch (an ignored folder).
+TOOLS = REPO / "tools" / f"ros2-tools{_SUFFIX}"
+
+
+def _tools_environment() -> dict[str, str] | None:
+    """The environment with the tools' ``env.sh`` sourced on top of this one, or None
+    when they are not installed. Only the child processes get it: the bundle's
+    launch_testing pytest plugins would break this pytest's start."""
+    env_sh = TOOLS / "env.sh"
+    if not env_sh.is_file():
+        return None
+    out = subprocess.run(
+        ["bash", "-c", f'source "{env_sh}" >/dev/null && env -0'],
+        capture_output=True,
+        check=True,
+        timeout=30,
+    ).stdout.decode()
+    return dict(item.split("=", 1) for item in out.split("\0") if "=" in item)
+
+
+TOOLS_ENV = _tools_environment()
+MISSING = (
+    None
+    if TOOLS_ENV is not None
+    else f"ROS 2's launch and ros2cli are not installed in {TOOLS} (run `make ros2-tools`)"
+)
+
+
+@pytest.fixture(autouse=True)
+def _ros2_tools() -> None:
+    """Skip without the tools; fail in CI, where the bundle is there to install them."""
+    if MISSING is None:
+        return
+    in_ci = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+    if in_ci and VENDOR.is_dir():
+        pytest.fail(f"{MISSING}; CI installs them with `make ros2-tools`")
+    pytest.skip(MISSING)
+
+
 # What each node prints once it is up (the recorder: once its bag holds the run info).
 _READY = ("input damper_state", "run info stored", "model,")
 
 
-def _launch_and_interrupt(path: Path, namespace: str, bag: Path) -> tuple[int, str]:
+def _launch_and_interrupt(launch_file: str, namespace: str, bag: Path) -> tuple[int, str]:
+    """``ros2 launch nutation_sim LAUNCH_FILE`` with the suite recording, in a process
+    group of its own as a terminal runs it; once every node is up, SIGINT to the group
+    (a terminal's Ctrl-C). Returns (ros2 launch's exit code, its output)."""
+    argv = ["ros2", "launch", "nutation_sim", launch_file]
+    argv += [f"namespace:={namespace}", "record:=true", f"bag:={bag}"]
     proc = subprocess.Popen(
-        [sys.executable, "-c", _RUNNER, str(path), namespace, str(bag)],
+        argv,
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        env=TOOLS_ENV,
         start_new_session=True,  # launch and its nodes in one group, as in a terminal
     )
     lines: list[str] = []
@@ -109,22 +116,15 @@ def _launch_and_interrupt(path: Path, namespace: str, bag: Path) -> tuple[int, s
     return code, "".join(lines)
 
 
-def _launch_files() -> list[str]:
-    files = ["suite.launch.py"]
-    if importlib.util.find_spec("launch_xml") is not None:
-        files.append("suite.launch.xml")
-    return files
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("repetition", range(REPETITIONS))
-@pytest.mark.parametrize("launch_file", _launch_files())
+@pytest.mark.parametrize("launch_file", ["suite.launch.py", "suite.launch.xml"])
 def test_ctrl_c_under_launch_ends_every_node_cleanly(
     launch_file: str, repetition: int, tmp_path: Path
 ) -> None:
-    path = Path(get_package_share_directory("nutation_sim")) / "launch" / launch_file
+    assert (Path(get_package_share_directory("nutation_sim")) / "launch" / launch_file).is_file()
     bag = tmp_path / "bag"
-    code, output = _launch_and_interrupt(path, f"/launch_test_{repetition}", bag)
+    code, output = _launch_and_interrupt(launch_file, f"/launch_test_{repetition}", bag)
     assert "Traceback" not in output, output
     assert "process has died" not in output, output
     finished = re.findall(r"\[(\w+)-\d+\]: process has finished cleanly", output)
