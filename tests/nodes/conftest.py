@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("rclpy", reason="rclpy is not importable (run through `make test`)")
 pytest.importorskip("nutation_msgs", reason="nutation_msgs is not built (run `make setup`)")
 
+from ros2_tools import ros2_tools  # noqa: F401 (upstream ros2cli and launch, for children)
 from ros_harness import RosHarness
 
 

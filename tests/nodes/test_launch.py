@@ -21,55 +21,12 @@ from pathlib import Path
 
 import pytest
 from ament_index_python.packages import get_package_share_directory
+from ros2_tools import TOOLS_ENV
 
 from nutation_sim.bag import bag_info
 
 REPETITIONS = 3
-REPO = Path(__file__).resolve().parents[2]
-VENDOR = REPO.parent / "shared" / "vendor" / "ros2-tools"
-_SUFFIX = (
-    ""
-    if os.environ.get("NUTATION_ROS_WHEELS", "kilted") == "kilted"
-    else ("-" + os.environ.get("NUTATION_ROS_WHEELS", ""))
-)
-#: Where ``make ros2-tools`` installs the upstream ros2cli and launch (an ignored folder).
-TOOLS = REPO / "tools" / f"ros2-tools{_SUFFIX}"
-
-
-def _tools_environment() -> dict[str, str] | None:
-    """The environment with the tools' ``env.sh`` sourced on top of this one, or None
-    when they are not installed. Only the child processes get it: the bundle's
-    launch_testing pytest plugins would break this pytest's start."""
-    env_sh = TOOLS / "env.sh"
-    if not env_sh.is_file():
-        return None
-    out = subprocess.run(
-        ["bash", "-c", f'source "{env_sh}" >/dev/null && env -0'],
-        capture_output=True,
-        check=True,
-        timeout=30,
-    ).stdout.decode()
-    return dict(item.split("=", 1) for item in out.split("\0") if "=" in item)
-
-
-TOOLS_ENV = _tools_environment()
-MISSING = (
-    None
-    if TOOLS_ENV is not None
-    else f"ROS 2's launch and ros2cli are not installed in {TOOLS} (run `make ros2-tools`)"
-)
-
-
-@pytest.fixture(autouse=True)
-def _ros2_tools() -> None:
-    """Skip without the tools; fail in CI, where the bundle is there to install them."""
-    if MISSING is None:
-        return
-    in_ci = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
-    if in_ci and VENDOR.is_dir():
-        pytest.fail(f"{MISSING}; CI installs them with `make ros2-tools`")
-    pytest.skip(MISSING)
-
+pytestmark = pytest.mark.usefixtures("ros2_tools")
 
 # What each node prints once it is up (the recorder: once its bag holds the run info).
 _READY = ("input damper_state", "run info stored", "model,")
