@@ -29,7 +29,13 @@ from typing import Any
 import yaml
 
 from nutation_sim.core.integrator import InitialState
-from nutation_sim.core.params import DamperParameters, Model, check_model, ros_parameter_names
+from nutation_sim.core.params import (
+    DamperParameters,
+    Model,
+    check_model,
+    ros_parameter_names,
+    unset_if_zero,
+)
 from nutation_sim.errors import InputFileError, ParameterError
 
 __all__ = [
@@ -223,7 +229,8 @@ def hub_inertia(mapping: Mapping[str, Any]) -> tuple[float, float, float]:
     ``inertia.transverse_z``, an Iz of 0 (or none given) meaning Iz = Iy, as
     :meth:`~nutation_sim.core.DamperParameters.from_dict` reads it."""
     ix, iy = float(mapping["inertia.spin"]), float(mapping["inertia.transverse"])
-    return ix, iy, float(mapping.get("inertia.transverse_z") or iy)
+    iz = unset_if_zero("inertia_transverse_z", mapping.get("inertia.transverse_z"))
+    return ix, iy, iy if iz is None else float(iz)
 
 
 def load_parameters(

@@ -43,6 +43,7 @@ __all__ = [
     "Model",
     "Mount",
     "check_model",
+    "unset_if_zero",
 ]
 
 Mount = Literal["pivot", "free"]
@@ -57,6 +58,21 @@ MODELS: tuple[str, ...] = ("paper", "coupled")
 
 #: Default half-travel of the slider between its end stops [m].
 DEFAULT_SLIDER_TRAVEL = 0.05
+
+#: Fields whose ROS parameter value 0 means "not given" (a ROS parameter, like the
+#: nutation_msgs/DamperParameters message, cannot carry None): Iz = Iy, no body mass.
+ZERO_MEANS_UNSET = ("inertia_transverse_z", "body_mass")
+
+
+def unset_if_zero(field: str, value: Any) -> Any:
+    """``value`` of dataclass ``field`` as :class:`DamperParameters` takes it: None for a
+    0 (or None) of a field in :data:`ZERO_MEANS_UNSET`, else ``value`` unchanged."""
+    if field in ZERO_MEANS_UNSET and (
+        value is None or (not isinstance(value, bool) and value == 0)
+    ):
+        return None
+    return value
+
 
 # Dataclass field name -> ROS parameter name of the dynamics node.
 _ROS_NAMES: dict[str, str] = {
@@ -438,11 +454,7 @@ class DamperParameters:
                 )
             if field in kwargs:
                 raise ParameterError(f"parameter {key!r} given twice")
-            if field in ("inertia_transverse_z", "body_mass") and (
-                value is None or (not isinstance(value, bool) and value == 0)
-            ):
-                value = None
-            kwargs[field] = value
+            kwargs[field] = unset_if_zero(field, value)
         missing = [
             _ROS_NAMES[f.name]
             for f in dataclasses.fields(cls)

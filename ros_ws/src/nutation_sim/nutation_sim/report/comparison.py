@@ -41,7 +41,6 @@ from nutation_sim.core.analytic import (
     spin_axis_final_offset_linear,
 )
 from nutation_sim.core.attitude import angle_between
-from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.models import angular_momentum_body
 from nutation_sim.core.params import DamperParameters
 from nutation_sim.core.serialise import finite_or_none
@@ -682,16 +681,4 @@ def compare_bag(
         modes=modes,
         time_origin=origin,
         bias=bias,
-    )
-
-
-def initial_state_at(comparison: Comparison) -> InitialState:
-    """The measured state at the start of the free decay, as an InitialState."""
-    tel = comparison.telemetry
-    i0 = int(np.searchsorted(tel.t, comparison.start))
-    return InitialState(
-        q=float(tel.q[i0]),
-        r=float(tel.r[i0]),
-        y=0.0 if tel.y is None else float(tel.y[i0]),
-        y_dot=0.0 if tel.y_dot is None else float(tel.y_dot[i0]),
     )
