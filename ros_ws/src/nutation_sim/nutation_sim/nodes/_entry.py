@@ -9,7 +9,9 @@ over and then does not start the node at all. This module imports nothing heavy.
 
 SIGUSR1 makes a node print every thread's Python stack to stderr and go on
 (:mod:`faulthandler`, which works even while a thread is blocked in C code holding
-the GIL): ``kill -USR1 <pid>`` asks a node that does not end where it is.
+the GIL): ``kill -USR1 <pid>`` asks a node that does not end where it is. A fatal
+signal in C code (SIGSEGV, SIGABRT, SIGBUS, SIGFPE) prints the stacks before the
+process dies, so that a crash says where it was.
 
 A new node executable gets the same: ``name = nutation_sim.nodes._entry:name`` in
 setup.py and a function ``name`` here.
@@ -47,6 +49,8 @@ def _run(module: str) -> int:
     global BOUNDED
     catch_stop_signals()
     faulthandler.register(STACKS_SIGNAL, file=sys.stderr, all_threads=True)
+    # A crash (SIGSEGV, SIGABRT, ...) in a C extension prints every thread's stack too.
+    faulthandler.enable(file=sys.stderr, all_threads=True)
     BOUNDED = True
     main = import_module(f"nutation_sim.nodes.{module}").main
     code: int = main()
