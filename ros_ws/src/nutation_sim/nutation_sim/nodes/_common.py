@@ -141,6 +141,10 @@ def _spin(node: Node, shutdown: _Shutdown) -> None:
         shutdown.wake = None
         node.destroy_guard_condition(guard)
         executor.remove_node(node)
+        # The executor's own guard conditions are destroyed here, while the context is
+        # valid: left to the garbage collector they could be finalised after the context
+        # is destroyed, inside the middleware (a crash seen rarely at shutdown).
+        executor.shutdown(timeout_sec=0)
 
 
 def _close(node: Node, shutdown: _Shutdown, name: str) -> None:
