@@ -1,220 +1,255 @@
-"""Benchmark of ``nutation-sim montecarlo``: campaign throughput against a serial loop.
+"""Benchmark of ``nutation-sim montecarlo``: the batch engine against the scalar one.
 
 The campaign is the example (config/campaign_spin_table.yaml: 20 s runs of the
 spin table with end stops, sampled at 50 Hz, batch fit). In one run of this
-script it measures, in runs/s:
+script, in this process (one worker, one BLAS thread), it measures:
 
-- the baseline: a plain serial loop of the same runs (``runner.run_one``) in this
-  process, measured before and after the engine runs (their mean is used);
-- the engine (``engine.run_campaign``: Dask tasks, Parquet parts written as
-  batches complete, final compaction) on an embedded LocalCluster of 1 and of 2
-  worker processes, cluster start-up timed apart;
+- the scalar engine (``runner.run_batch``: one run at a time, the reference):
+  runs/s over the first RUNS runs;
+- the batch engine (``batched.run_batch_array``) on the same campaign at several
+  batch sizes: runs/s, the best batch size, its time split (draws, integration
+  with its end-stop events, fit, measures, and storage: the rows written as a
+  Parquet part) and its memory per run (the peak of Python and numpy allocations
+  during a batch, tracemalloc, divided by the batch size); start-up (imports and
+  first calls) timed apart;
+- the ratio batch/scalar in runs/s, on wall time and on CPU time (the CPU figure
+  is the steadier one on a shared machine: other jobs stretch wall time);
+- the batch engine through the Dask engine on one worker (``run_campaign``), so
+  that the framework's overhead shows;
+- with ``--full N``: ``nutation-sim montecarlo`` on N runs with ``--workers 2``
+  as a user runs it, its wall time and the peak memory of its process tree
+  (driver plus workers, sampled every 0.5 s).
 
-and reports the speed-up over the serial loop, the framework overhead on one
-worker (wall time / serial time - 1, and the workers' CPU seconds against the
-loop's, which the other jobs on a shared machine disturb less; the driver's CPU,
-which includes writing the report once, is reported apart; and, on one clock so
-that the load cancels, the workers' time outside the tasks' computation per unit
-of computation, from Dask's task stream: scheduling, transfers, the idle tail),
-and the projected time for 10^5 runs on the machine it runs on and per added worker. The
-rows of every engine run are checked equal to the serial loop's. Writes
-DIR/montecarlo.json and prints a table.
+The batch rows are checked against the scalar rows (campaign.equality: same
+statuses and flags, floats within tolerance). Writes DIR/montecarlo.json and
+prints a table.
 
 Usage: python benchmarks/bench_montecarlo.py [--quick] [--out DIR] [--runs N]
+           [--sizes 64,256,1024] [--full 100000]
 """
 
 from __future__ import annotations
 
 import os
 
-# One BLAS thread, as Dask's worker processes have: the fit's matrices are small.
+# One BLAS thread, as Dask's worker processes have.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
 import json
-import logging
 import platform
+import subprocess
 import sys
 import tempfile
 import time
+import tracemalloc
 from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "ros_ws" / "src" / "nutation_sim"))
 
-import dask  # noqa: E402
-
+from nutation_sim.campaign import batched  # noqa: E402
 from nutation_sim.campaign.engine import run_campaign  # noqa: E402
-from nutation_sim.campaign.runner import run_one  # noqa: E402
+from nutation_sim.campaign.equality import compare_rows  # noqa: E402
+from nutation_sim.campaign.runner import run_batch  # noqa: E402
 from nutation_sim.campaign.spec import CampaignSpec, load_campaign  # noqa: E402
-from nutation_sim.campaign.store import read_results  # noqa: E402
+from nutation_sim.campaign.store import ResultStore  # noqa: E402
 
 CAMPAIGN = REPO / "ros_ws" / "src" / "nutation_sim" / "config" / "campaign_spin_table.yaml"
-PROJECTED_RUNS = 100_000
-LOAD0 = 0.0
 
 
-def serial(spec: CampaignSpec, runs: int) -> tuple[float, float, list[dict[str, Any]]]:
-    """Wall and CPU seconds of the plain loop, and its rows."""
-    t0, c0 = time.perf_counter(), time.process_time()
-    rows = [run_one(spec, i) for i in range(runs)]
-    return time.perf_counter() - t0, time.process_time() - c0, rows
+def clocks() -> tuple[float, float]:
+    return time.perf_counter(), time.process_time()
 
 
-def engine(spec: CampaignSpec, runs: int, workers: int) -> dict[str, Any]:
-    """One campaign on a fresh LocalCluster of ``workers`` processes."""
-    from dask.distributed import Client, LocalCluster, get_task_stream
+def scalar(spec: CampaignSpec, runs: int) -> tuple[dict[str, float], list[dict[str, Any]]]:
+    w0, c0 = clocks()
+    rows = run_batch(spec, range(runs))
+    w1, c1 = clocks()
+    return {"runs": runs, "wall_s": w1 - w0, "cpu_s": c1 - c0}, rows
 
-    from nutation_sim.campaign.engine import WORKER_CONFIG
 
-    dask.config.set(WORKER_CONFIG)
-    t0 = time.perf_counter()
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.CRITICAL,
-    )
-    client = Client(cluster)
-    # Warm-up outside the timing: each worker imports the package and runs once
-    # (a one-time cost per worker process, reported as start-up).
-    client.run(run_one, spec, 0)
-    startup = time.perf_counter() - t0
-    try:
-        with tempfile.TemporaryDirectory() as tmp:
-            cpu0 = client.run(time.process_time)
-            d0 = time.process_time()
-            with get_task_stream(client) as stream:
-                result = run_campaign(spec, tmp, runs=runs, client=client)
-            driver_cpu = time.process_time() - d0
-            cpu1 = client.run(time.process_time)
-            rows = read_results(Path(tmp) / "results.parquet").to_pylist()
-    finally:
-        client.close()
-        cluster.close()
-    worker_cpu = sum(cpu1[w] - cpu0[w] for w in cpu1 if w in cpu0)
-    # Seconds the workers spent computing tasks (Dask's task stream), against the
-    # worker-seconds the campaign took: the rest is the framework's (scheduling,
-    # transfers, storing, the idle tail) on the same clock, so load cancels.
-    computing = sum(
-        ss["stop"] - ss["start"]
-        for task in stream.data
-        for ss in task["startstops"]
-        if ss["action"] == "compute"
-    )
+def batch(spec: CampaignSpec, runs: int, size: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The batch engine on runs 0..runs-1 in tasks of ``size`` runs, and the time
+    split (storage: the rows written as Parquet parts)."""
+    for key in batched.TIMINGS:
+        batched.TIMINGS[key] = 0.0
+    rows: list[dict[str, Any]] = []
+    store_cpu = 0.0
+    w0, c0 = clocks()
+    with tempfile.TemporaryDirectory() as tmp, ResultStore(tmp, spec) as store:
+        for start in range(0, runs, size):
+            part = batched.run_batch_array(spec, range(start, min(start + size, runs)), chunk=size)
+            s0 = time.process_time()
+            store.write(part)
+            store_cpu += time.process_time() - s0
+            rows.extend(part)
+    w1, c1 = clocks()
+    split = dict(batched.TIMINGS, storage=store_cpu)
     return {
+        "size": size,
+        "runs": runs,
+        "wall_s": w1 - w0,
+        "cpu_s": c1 - c0,
+        "split_cpu_s": split,
+    }, rows
+
+
+def memory_per_run(spec: CampaignSpec, size: int) -> float:
+    """Peak traced allocation of one batch of ``size`` runs, per run [bytes]."""
+    tracemalloc.start()
+    batched.run_batch_array(spec, range(size), chunk=size)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return peak / size
+
+
+def dask_one_worker(spec: CampaignSpec, runs: int) -> dict[str, float]:
+    with tempfile.TemporaryDirectory() as tmp:
+        w0 = time.perf_counter()
+        result = run_campaign(spec, tmp, runs=runs, workers=1, engine="batch")
+        total = time.perf_counter() - w0
+    return {"runs": runs, "compute_wall_s": result.elapsed, "with_cluster_start_s": total}
+
+
+def _tree_rss(pid: int) -> int:
+    import psutil
+
+    try:
+        proc = psutil.Process(pid)
+        procs = [proc, *proc.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return 0
+    total = 0
+    for p in procs:
+        try:
+            total += p.memory_info().rss
+        except psutil.NoSuchProcess:
+            continue
+    return total
+
+
+def full_campaign(runs: int, workers: int = 2) -> dict[str, Any]:
+    """``nutation-sim montecarlo`` on ``runs`` runs, timed, its tree's RSS sampled."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(REPO / "ros_ws/src/nutation_sim"), env.get("PYTHONPATH", "")]
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "nutation_sim", "montecarlo", str(CAMPAIGN), "--out", tmp]
+        cmd += ["--runs", str(runs), "--workers", str(workers), "--json"]
+        w0 = time.perf_counter()
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        )
+        peak, samples = 0, []
+        while proc.poll() is None:
+            rss = _tree_rss(proc.pid)
+            peak = max(peak, rss)
+            samples.append((time.perf_counter() - w0, rss))
+            time.sleep(0.5)
+        out, err = proc.communicate()
+        wall = time.perf_counter() - w0
+    if proc.returncode != 0:
+        return {"runs": runs, "error": (err.strip().splitlines() or ["failed"])[-1]}
+    summary = json.loads(out)
+    third = [rss for t, rss in samples if t < wall / 3.0]
+    return {
+        "runs": runs,
         "workers": workers,
-        "startup_s": startup,
-        "wall_s": result.elapsed,
-        "worker_cpu_s": worker_cpu,
-        "driver_cpu_s": driver_cpu,
-        "task_compute_s": computing,
-        "rows": rows,
+        "wall_s": wall,
+        "compute_s": summary["command"]["elapsed"],
+        "peak_rss_mb": peak / 1e6,
+        "peak_rss_first_third_mb": max(third, default=0) / 1e6,
+        "p_fail": summary["p_fail"],
     }
 
 
-def _same(rows: list[dict[str, Any]], reference: list[dict[str, Any]]) -> bool:
-    return rows == reference
-
-
-def print_table(results: dict[str, Any], spec: CampaignSpec) -> None:
-    """The table on stdout."""
-    runs = results["runs"]
-    serial_wall = runs / results["serial"]["runs_per_s"]
-    print(f"montecarlo: {runs} runs of {spec.duration:g} s, sampled at {spec.output_rate:g} Hz")
+def print_table(res: dict[str, Any]) -> None:
+    sc = res["scalar"]
+    print(f"montecarlo: {res['campaign']} (20 s runs at 50 Hz), 1 process, 1 BLAS thread")
     print(
-        f"{'':22s} {'wall [s]':>9s} {'runs/s':>8s} {'x serial':>9s} {'overhead':>9s} "
-        f"{'cpu ovh':>8s} {'task ovh':>8s}"
+        f"{'engine':24s} {'runs':>6s} {'wall [s]':>9s} {'cpu [s]':>8s} {'runs/s':>8s} "
+        f"{'x scalar':>9s}"
     )
-    print(f"{'serial loop':22s} {serial_wall:9.2f} {runs / serial_wall:8.3f} {1.0:9.2f}")
-    for e in results["engine"]:
+    print(
+        f"{'scalar':24s} {sc['runs']:6d} {sc['wall_s']:9.2f} {sc['cpu_s']:8.2f} "
+        f"{sc['runs_per_s']:8.2f} {1.0:9.2f}"
+    )
+    for b in res["batch"]:
         print(
-            f"{'engine, ' + str(e['workers']) + ' worker(s)':22s} {e['wall_s']:9.2f} "
-            f"{e['runs_per_s']:8.3f} {e['speedup_vs_serial']:9.2f} "
-            f"{e['overhead_wall']:9.1%} {e['overhead_cpu']:8.1%} {e['overhead_tasks']:8.1%}   "
-            f"(start-up {e['startup_s']:.1f} s)"
+            f"{'batch, size ' + str(b['size']):24s} {b['runs']:6d} {b['wall_s']:9.2f} "
+            f"{b['cpu_s']:8.2f} "
+            f"{b['runs_per_s']:8.2f} {b['ratio_cpu']:6.1f} (wall {b['ratio_wall']:.1f})"
         )
-    proj = results["projection_1e5_runs"]
+    best = res["best"]
+    split = ", ".join(f"{k} {v * 1e3 / best['runs']:.2f}" for k, v in best["split_cpu_s"].items())
     print(
-        f"10^5 runs: serial {proj['serial_h']:.1f} h, measured 2 workers "
-        f"{proj['measured_2_workers_h']:.1f} h; per worker: "
-        + ", ".join(f"{k}: {v:.1f} h" for k, v in proj["per_worker_h"].items())
+        f"best batch size {best['size']}: {best['ratio_cpu']:.1f}x scalar (CPU), "
+        f"split [ms/run]: {split}"
     )
     print(
-        f"load average (1 min) {LOAD0:.1f} at start, {os.getloadavg()[0]:.1f} at end, "
-        f"{os.cpu_count()} CPUs: other jobs on the machine change every figure but the CPU one"
+        f"memory per run {res['memory_per_run_kb']:.0f} kB (batch of {best['size']}); "
+        f"start-up {res['startup_s']:.2f} s"
     )
-    print(f"rows identical to the serial loop: {results['rows_identical']}")
+    d = res["dask_one_worker"]
+    print(f"Dask, 1 worker, batch engine: {d['runs']} runs in {d['compute_wall_s']:.1f} s")
+    if "full" in res:
+        f = res["full"]
+        print(f"full campaign: {json.dumps(f)}")
+    print(f"rows equal to the scalar rows (campaign.equality): {res['rows_equal']}")
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer runs")
     parser.add_argument("--out", type=Path, default=REPO / "out" / "benchmarks")
-    parser.add_argument("--runs", type=int, default=None, help="runs per measurement")
+    parser.add_argument("--runs", type=int, default=None, help="scalar runs (the batch runs 16x)")
+    parser.add_argument("--sizes", default=None, help="batch sizes, comma-separated")
+    parser.add_argument("--full", type=int, default=None, help="also run N runs with --workers 2")
     args = parser.parse_args()
-    runs = args.runs or (12 if args.quick else 40)
-    global LOAD0
-    LOAD0 = os.getloadavg()[0]
+    runs = args.runs or (16 if args.quick else 64)
+    sizes = [int(s) for s in (args.sizes or ("64,256" if args.quick else "64,256,1024")).split(",")]
     spec = load_campaign(CAMPAIGN)
-    run_one(spec, 0)  # imports and caches outside the timing
-    s1_wall, s1_cpu, reference = serial(spec, runs)
-    one = engine(spec, runs, 1)
-    two = engine(spec, runs, 2)
-    s2_wall, s2_cpu, again = serial(spec, runs)
-    serial_wall = (s1_wall + s2_wall) / 2.0
-    serial_cpu = (s1_cpu + s2_cpu) / 2.0
-    per_run = serial_wall / runs
+    t0 = time.perf_counter()
+    batched.run_batch_array(spec, range(4))
+    run_batch(spec, range(1))
+    startup = time.perf_counter() - t0
+    sc, reference = scalar(spec, runs)
+    sc["runs_per_s"] = runs / sc["cpu_s"]
     results: dict[str, Any] = {
         "campaign": str(CAMPAIGN.relative_to(REPO)),
-        "runs": runs,
-        "duration_per_run_s": spec.duration,
-        "output_rate_hz": spec.output_rate,
-        "serial": {
-            "wall_s": [s1_wall, s2_wall],
-            "cpu_s": [s1_cpu, s2_cpu],
-            "runs_per_s": runs / serial_wall,
-            "s_per_run": per_run,
-        },
-        "engine": [],
-        "rows_identical": _same(one["rows"], reference)
-        and _same(two["rows"], reference)
-        and again == reference,
-        "machine": {
-            "cpus": os.cpu_count(),
-            "python": platform.python_version(),
-            "load_average_1min_at_start": LOAD0,
-            "load_average_1min_at_end": os.getloadavg()[0],
-        },
+        "scalar": sc,
+        "batch": [],
     }
-    for e in (one, two):
-        rows = e.pop("rows")
-        assert len(rows) == runs
-        e["runs_per_s"] = runs / e["wall_s"]
-        e["speedup_vs_serial"] = serial_wall / e["wall_s"]
-        e["overhead_wall"] = e["wall_s"] * e["workers"] / serial_wall - 1.0
-        # Workers' CPU seconds against the loop's; the driver's (results stored,
-        # then the summary, figures and report once at the end) is reported apart.
-        e["overhead_cpu"] = e["worker_cpu_s"] / serial_cpu - 1.0
-        # Worker time outside the runs' computation, per unit of computation.
-        e["overhead_tasks"] = e["wall_s"] * e["workers"] / e["task_compute_s"] - 1.0
-        results["engine"].append(e)
-    per_worker = per_run * (1.0 + max(one["overhead_cpu"], 0.0))
-    results["projection_1e5_runs"] = {
-        "serial_h": PROJECTED_RUNS * per_run / 3600.0,
-        "measured_2_workers_h": PROJECTED_RUNS / two["runs_per_s"] / 3600.0,
-        "per_worker_h": {
-            str(k): PROJECTED_RUNS * per_worker / k / 3600.0 for k in (1, 2, 4, 8, 16)
-        },
-        "note": "k workers on k free cores: 1e5 x (serial s/run) x (1 + CPU overhead) / k",
+    batch_runs = max(16 * runs, max(sizes))
+    equal = True
+    for size in sizes:
+        b, rows = batch(spec, batch_runs, size)
+        b["runs_per_s"] = batch_runs / b["cpu_s"]
+        b["ratio_cpu"] = (batch_runs / b["cpu_s"]) / (runs / sc["cpu_s"])
+        b["ratio_wall"] = (batch_runs / b["wall_s"]) / (runs / sc["wall_s"])
+        equal = equal and compare_rows(reference, rows[:runs], spec).ok()
+        results["batch"].append(b)
+    best = max(results["batch"], key=lambda b: b["runs_per_s"])
+    results["best"] = best
+    results["startup_s"] = startup
+    results["memory_per_run_kb"] = memory_per_run(spec, best["size"]) / 1e3
+    results["dask_one_worker"] = dask_one_worker(spec, best["size"] * (1 if args.quick else 2))
+    if args.full:
+        results["full"] = full_campaign(args.full)
+    results["rows_equal"] = equal
+    results["machine"] = {
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "load_1min": os.getloadavg()[0],
     }
-    print_table(results, spec)
+    print_table(results)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "montecarlo.json").write_text(json.dumps(results, indent=2) + "\n")
-    return 0 if results["rows_identical"] else 1
+    return 0 if equal else 1
 
 
 if __name__ == "__main__":

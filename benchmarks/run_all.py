@@ -4,8 +4,10 @@
     make bench BENCH_ARGS=--quick   # a short run of each
 
 Each benchmark is a standalone script that accepts ``--quick`` and ``--out DIR``,
-prints its table and writes ``DIR/<name>.json``. Machines here are noisy, so every
-benchmark reports ratios against a baseline measured in the same run.
+prints its table and writes ``DIR/<name>.json``. ``bench_recorder_soak`` records the
+suite for 10 minutes (30 s with ``--quick``; ``--minutes`` when run alone). Machines
+here are noisy, so every benchmark reports ratios against a baseline measured in the
+same run.
 """
 
 from __future__ import annotations

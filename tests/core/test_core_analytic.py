@@ -332,16 +332,15 @@ def test_coupled_decay_differs_from_paper_at_first_order() -> None:
         assert comparison.decay_ratio == pytest.approx(expected, rel=1e-3)
 
 
-def test_minor_axis_spinner_is_unstable_in_the_coupled_model() -> None:
+@pytest.mark.parametrize("model", ["paper", "coupled"])
+def test_minor_axis_spinner_is_unstable_in_both_models(model: str) -> None:
     params = DamperParameters.from_groups(
         spin_rate=10.0, inertia_ratio=0.8, mass_ratio=0.01, frequency_ratio=1.3, damping_ratio=0.2
     )
-    with pytest.raises(ParameterError, match="major-axis"):
-        predict(params, "paper")
-    pred = predict(params, "coupled")
-    assert not pred.stable
+    pred = predict(params, model)
+    assert not pred.stable and pred.regime == "growth"
     assert pred.nutation_root is not None and pred.nutation_root.real > 0
-    assert pred.t_hat is None
+    assert pred.t_hat is None and pred.t_grow is not None
 
 
 def test_spin_axis_offsets(spin_table: DamperParameters) -> None:

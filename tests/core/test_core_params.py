@@ -78,8 +78,6 @@ def test_bad_parameter_rejected(changes: dict[str, object], needle: str) -> None
     ("changes", "model", "needle"),
     [
         ({"inertia_transverse_z": 1.1}, "paper", "assumes Iz = Iy"),
-        ({"inertia_spin": 0.8}, "paper", "major-axis spinner"),
-        ({"inertia_spin": 1.0}, "paper", "sigma > 1"),
         ({}, "lagrange", "model must be one of"),
     ],
 )
@@ -87,6 +85,16 @@ def test_model_checks(changes: dict[str, float], model: str, needle: str) -> Non
     params = DamperParameters(**{**BASE, **changes})
     with pytest.raises(ParameterError, match=needle):
         params.check_for_model(model)
+
+
+@pytest.mark.parametrize("inertia_spin", [0.8, 1.0])
+def test_paper_model_accepts_any_inertia_ratio(inertia_spin: float) -> None:
+    """The paper's equations hold for a minor-axis spinner and for sigma = 1; only the
+    uses that need a decay check the major axis."""
+    params = DamperParameters(**{**BASE, "inertia_spin": inertia_spin})
+    assert params.check_for_model("paper") == "paper"
+    with pytest.raises(ParameterError, match="sigma > 1"):
+        params.require_major_axis()
 
 
 def test_coupled_accepts_minor_axis_and_asymmetric_body() -> None:

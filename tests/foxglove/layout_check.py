@@ -15,7 +15,11 @@ from pathlib import Path
 from typing import Any
 
 LAYOUT = Path(__file__).resolve().parents[2] / "tools" / "foxglove" / "nutation-sim.layout.json"
-PANEL_TYPES = {"Plot", "RawMessages"}
+PANEL_TYPES = {"Plot", "RawMessages", "3D"}
+#: What a 3D panel shows of each marker topic: visualization_msgs/MarkerArray.
+SCENE_SCHEMA = "visualization_msgs/msg/MarkerArray"
+#: Marker namespaces the dynamics node publishes (nutation_sim.nodes._markers).
+SCENE_NAMESPACES = {"body", "rail", "slider", "trace", "momentum"}
 TIMESTAMP_METHODS = {"receiveTime", "headerStamp"}
 
 
@@ -87,5 +91,34 @@ def check_paths_in(decoded_messages: dict[str, list[dict[str, Any]]]) -> int:
             assert isinstance(value, (int, float)) and not isinstance(value, bool), (
                 f"{panel_id}: {topic}.{path} is not a number: {value!r}"
             )
+        checked += 1
+    return checked
+
+
+def scene_topics(layout: dict[str, Any]) -> list[tuple[str, str]]:
+    """(panel id, topic) of every topic a 3D panel shows."""
+    return [
+        (panel_id, topic)
+        for panel_id, config in layout["configById"].items()
+        if panel_id.startswith("3D!")
+        for topic, settings in config["topics"].items()
+        if settings.get("visible", True)
+    ]
+
+
+def check_scene_topics_in(decoded_messages: dict[str, list[dict[str, Any]]]) -> int:
+    """Every topic a 3D panel of the layout shows is in ``decoded_messages`` (a bag
+    with the dynamics node's markers, as Foxglove decoded it), a MarkerArray of the
+    node's namespaces in the frame the panel follows. Returns the topics checked."""
+    layout = load_layout()
+    checked = 0
+    for panel_id, topic in scene_topics(layout):
+        assert topic in decoded_messages, f"{panel_id}: no topic {topic} in the bag"
+        assert decoded_messages[topic][0]["schema"] == SCENE_SCHEMA, panel_id
+        frame = layout["configById"][panel_id]["followTf"]
+        for entry in decoded_messages[topic]:
+            markers = entry["message"]["markers"]
+            assert {m["ns"] for m in markers} <= SCENE_NAMESPACES, panel_id
+            assert {m["header"]["frame_id"] for m in markers} == {frame}, panel_id
         checked += 1
     return checked

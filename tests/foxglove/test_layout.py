@@ -9,6 +9,7 @@ from layout_check import (
     leaves,
     load_layout,
     message_paths,
+    scene_topics,
     scripts,
 )
 
@@ -53,3 +54,27 @@ def test_layout_plots_the_rates_slider_estimate_and_attitude() -> None:
     assert scripts(layout) == {
         "/studio_script/nutation_rate": (["/damper_state"], ["q", "r", "header"])
     }
+
+
+def test_layout_has_a_3d_panel_of_the_markers() -> None:
+    """The 3D panel shows the dynamics node's ``visualization`` topic in the fixed
+    frame the node's ``visualization.frame`` names by default, with the camera near
+    the body (sizes of 0.1 m) rather than Foxglove's default of 20 m."""
+    layout = load_layout()
+    assert scene_topics(layout) == [("3D!exposure", "/visualization")]
+    config = layout["configById"]["3D!exposure"]
+    assert config["followTf"] == "world"
+    assert 0.1 < config["cameraState"]["distance"] < 5.0
+    assert config["cameraState"]["near"] <= 0.01  # the trace's circles are millimetres
+    grid = [layer for layer in config["layers"].values() if layer["layerId"] == "foxglove.Grid"]
+    assert grid and grid[0]["frameId"] == "world"
+
+
+def test_layout_frame_is_the_nodes_default() -> None:
+    import pytest
+
+    pytest.importorskip("rclpy", reason="rclpy is not importable (run through `make test`)")
+    from nutation_sim.nodes._tables import VISUALIZATION_PARAMETERS
+
+    frame = next(p for p in VISUALIZATION_PARAMETERS if p.name == "visualization.frame")
+    assert load_layout()["configById"]["3D!exposure"]["followTf"] == frame.default

@@ -184,8 +184,8 @@ def test_bad_parameters_are_rejected_and_old_value_kept(
 
 def test_inconsistent_parameters_rejected_with_reason(ros: RosHarness) -> None:
     node = make_dynamics(ros, time_scale=0.0)
-    # A minor-axis spinner (Ix < Iy) is outside the paper model.
-    results = node.set_parameters([Parameter("inertia.spin", value=0.2)])
+    # Ix = 0.9 > Iy + Iz = 0.8 kg m^2: no rigid body has these inertias.
+    results = node.set_parameters([Parameter("inertia.spin", value=0.9)])
     assert not results[0].successful
     assert "inertia" in results[0].reason.lower() or "sigma" in results[0].reason.lower()
     assert node.get_parameter("inertia.spin").value == pytest.approx(0.48)

@@ -2,6 +2,10 @@
 # t_hat is the time for the lateral rates to fall to 10 % of their value: ln(10) / |alpha|.
 # Quantities that do not exist yet (no t_hat for a growing oscillation, no prediction
 # received) are 0 and the matching flag is false: nothing here is ever NaN.
+# A growing nutation (a minor-axis spinner, e.g. the stack before separation) is
+# STATUS_GROWING with alpha > 0 its growth rate and alpha_std its standard deviation;
+# the t_hat fields stay empty (has_t_hat false), and the time to grow tenfold is
+# ln(10) / alpha, its 95 % interval ln(10) / (alpha +- 1.96 alpha_std).
 
 uint8 STATUS_WAITING = 0          # too few samples to say anything
 uint8 STATUS_CONVERGING = 1       # estimating; interval still wide

@@ -164,6 +164,7 @@ class BagWriter:
         self._lock = threading.Lock()
         self._flushed_before = 0  # messages in files already closed
         self._total = 0
+        self._chunk_seconds_max = 0.0
 
     # ------------------------------------------------------------------ state
     @property
@@ -463,11 +464,20 @@ class BagWriter:
         first = self._mcap.start_time
         return first is not None and log_time_ns - first >= self._max_file_duration_ns
 
+    def take_chunk_seconds_max(self) -> float:
+        """The longest time [s] a chunk took to be compressed and handed to the OS
+        (fsync included) since the last call, which starts a new span."""
+        longest, self._chunk_seconds_max = self._chunk_seconds_max, 0.0
+        return longest
+
     def _after_chunk(self) -> None:
         assert self._stream is not None and self._mcap is not None
+        start = time.perf_counter()
         self._stream.flush()
         if self._fsync:
             os.fsync(self._stream.fileno())
+        took = self._mcap.last_flush_seconds + time.perf_counter() - start
+        self._chunk_seconds_max = max(self._chunk_seconds_max, took)
         if self._max_file_size and self._mcap.bytes_written >= self._max_file_size:
             self._split()
 

@@ -33,10 +33,17 @@ from nutation_sim.campaign.spec import CampaignSpec
 from nutation_sim.campaign.store import ResultStore
 from nutation_sim.campaign.summary import summarize
 
-__all__ = ["CampaignResult", "open_client", "plan_batches", "run_campaign"]
+__all__ = ["ENGINES", "CampaignResult", "open_client", "plan_batches", "run_campaign"]
 
-#: Upper bound of runs per task (a task of 20 s runs then takes seconds, not minutes).
+#: ``batch`` (many runs per array operation, campaign.batched) or ``scalar`` (one
+#: run at a time, campaign.runner: the reference).
+ENGINES: tuple[str, ...] = ("batch", "scalar")
+#: Upper bound of runs per task of the scalar engine (a task of 20 s runs then
+#: takes seconds, not minutes).
 MAX_BATCH = 50
+#: Upper bound of runs per task of the batch engine: one array integration
+#: (campaign.batched.ARRAY_CHUNK).
+MAX_ARRAY_BATCH = 1024
 #: Tasks per worker aimed at, so that the last tasks do not leave workers idle.
 TASKS_PER_WORKER = 8
 CONNECT_TIMEOUT = 5.0  # [s] to reach a scheduler
@@ -63,14 +70,16 @@ class CampaignResult:
     summary: dict[str, Any]
 
 
-def plan_batches(indices: Sequence[int], workers: int, batch_size: int | None) -> list[list[int]]:
+def plan_batches(
+    indices: Sequence[int], workers: int, batch_size: int | None, largest: int = MAX_BATCH
+) -> list[list[int]]:
     """Split ``indices`` into tasks: ``batch_size`` runs each, or (None) enough
-    for about :data:`TASKS_PER_WORKER` tasks per worker, at most :data:`MAX_BATCH`."""
+    for about :data:`TASKS_PER_WORKER` tasks per worker, at most ``largest``."""
     if not indices:
         return []
     if batch_size is None:
         per = math.ceil(len(indices) / (max(workers, 1) * TASKS_PER_WORKER))
-        batch_size = max(1, min(MAX_BATCH, per))
+        batch_size = max(1, min(largest, per))
     return [list(indices[i : i + batch_size]) for i in range(0, len(indices), batch_size)]
 
 
@@ -145,13 +154,15 @@ def _compute(
     store: ResultStore,
     batches: list[list[int]],
     on_rows: Callable[[int], None],
+    engine: str = "batch",
 ) -> None:
     """Submit the batches and store each result as it arrives."""
     as_completed: Any = importlib.import_module("dask.distributed").as_completed
     spec_future = client.scatter(spec, broadcast=True, hash=False)
     tag = spec.fingerprint()[:12]
+    task = _task(engine)
     futures = [
-        client.submit(run_batch, spec_future, batch, key=f"nutation-campaign-{tag}-{batch[0]}")
+        client.submit(task, spec_future, batch, key=f"nutation-campaign-{tag}-{engine}-{batch[0]}")
         for batch in batches
     ]
     try:
@@ -170,6 +181,17 @@ def _compute(
             future.cancel()
 
 
+def _task(engine: str) -> Callable[[CampaignSpec, Sequence[int]], list[dict[str, Any]]]:
+    """The Dask task function of ``engine``."""
+    if engine == "scalar":
+        return run_batch
+    if engine == "batch":
+        from nutation_sim.campaign.batched import run_batch_array
+
+        return run_batch_array
+    raise CampaignError(f"--engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+
+
 def run_campaign(
     spec: CampaignSpec,
     out: Path | str,
@@ -179,6 +201,7 @@ def run_campaign(
     scheduler: str | None = None,
     progress: bool = False,
     client: Any = None,
+    engine: str = "batch",
 ) -> CampaignResult:
     """Compute the missing runs of ``spec`` (0..runs-1) into ``out``.
 
@@ -189,7 +212,10 @@ def run_campaign(
         scheduler: address of a running Dask scheduler.
         progress: show a progress bar with ETA on stderr.
         client: an already connected dask Client to use instead.
+        engine: ``'batch'`` (runs integrated and fitted together) or ``'scalar'``
+            (one run at a time, the reference); the rows are the same.
     """
+    _task(engine)
     total = spec.runs if runs is None else runs
     if total < 1:
         raise CampaignError(f"--runs must be at least 1, got {total}")
@@ -204,10 +230,11 @@ def run_campaign(
                 if client is None:
                     client = stack.enter_context(open_client(workers, scheduler))
                 used = max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
-                batches = plan_batches(missing, used, spec.batch_size)
+                largest = MAX_ARRAY_BATCH if engine == "batch" else MAX_BATCH
+                batches = plan_batches(missing, used, spec.batch_size, largest)
                 bar = stack.enter_context(_progress(total, before, progress))
                 start = time.monotonic()
-                _compute(client, spec, store, batches, bar.update)
+                _compute(client, spec, store, batches, bar.update, engine)
                 elapsed = time.monotonic() - start
         table = store.finalise(total)
         summary = summarize(table, spec, total)
@@ -216,6 +243,7 @@ def run_campaign(
             "computed": len(missing),
             "workers": used,
             "elapsed": elapsed,
+            "engine": engine,
         }
         summary["output"] = {
             "results": str(store.dataset),

@@ -31,7 +31,8 @@ Row columns (units):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,9 +41,10 @@ from nutation_sim.campaign.spec import CampaignSpec, Draw, Requirements, draw_ru
 from nutation_sim.core.analytic import predict
 from nutation_sim.core.attitude import angle_between
 from nutation_sim.core.integrator import STATUS_PINNED, simulate
+from nutation_sim.core.params import DamperParameters, Model
 from nutation_sim.core.telemetry import Telemetry
 from nutation_sim.errors import EstimationError, IntegrationError, ParameterError
-from nutation_sim.estimation import fit_decay
+from nutation_sim.estimation import DecayFit, fit_decay
 from nutation_sim.report.comparison import transient_skip
 
 __all__ = ["GROUP_COLUMNS", "METRIC_COLUMNS", "run_batch", "run_one", "simulate_draw"]
@@ -92,11 +94,9 @@ def _finite(value: float | None) -> float | None:
     return number if math.isfinite(number) else None
 
 
-def _final_offset(traj: Telemetry, i0: int, period: float) -> float:
-    """Angle [rad] from the spin axis at sample i0 to its mean direction over the
-    last two coning periods (at least ten samples)."""
-    t = traj.t
-    axis = traj.need("spin_axis")
+def final_offset(t: np.ndarray, axis: np.ndarray, i0: int, period: float) -> float:
+    """Angle [rad] from the spin axis (body x in the inertial frame, (n, 3)) at sample
+    i0 to its mean direction over the last two coning periods (at least ten samples)."""
     keep = t >= t[-1] - 2.0 * period
     if np.count_nonzero(keep) < 10:
         keep = np.zeros(t.size, dtype=bool)
@@ -105,62 +105,164 @@ def _final_offset(traj: Telemetry, i0: int, period: float) -> float:
     return float(angle_between(axis[i0], mean / np.linalg.norm(mean)))
 
 
-def _measure(draw: Draw, spec: CampaignSpec, traj: Telemetry) -> dict[str, Any]:
-    """Fit and metrics of one simulated run (see the module docstring)."""
+@dataclass(frozen=True)
+class FitInput:
+    """What the decay fit of one run needs, and the prediction its row reports.
+
+    Attributes:
+        i0: sample index where the free decay starts; r0: lateral rate there [rad/s];
+        start: first time [s] fitted (transient skipped); inertia: the fit's
+        principal moments [kg m^2] (None for a symmetric body); hint: the predicted
+        nutation frequency [rad/s] that picks the nutation mode; prediction: the
+        predicted row columns (``t_hat_predicted`` ... ``spin_axis_offset_predicted``).
+    """
+
+    i0: int
+    r0: float
+    start: float
+    inertia: tuple[float, float, float] | None
+    hint: float | None
+    prediction: dict[str, float | None]
+
+
+def fit_input(
+    draw: Draw,
+    spec: CampaignSpec,
+    t: np.ndarray,
+    q: np.ndarray,
+    r: np.ndarray,
+    forecast: Callable[[DamperParameters, Model, float | None], Forecast],
+) -> FitInput:
+    """The fit's window and options for one run sampled at ``t`` with lateral rates
+    q, r [rad/s]; ``forecast`` gives the linear theory's prediction."""
     params, model = draw.params, draw.model
     assert params is not None
     start = 0.0 if draw.impulse is None else draw.impulse[0]
-    t = traj.t
     i0 = min(int(np.searchsorted(t, start - 1e-9, side="left")), t.size - 1)
-    r0 = float(math.hypot(traj.q[i0], traj.r[i0]))
-    pred = predict(params, model, r0 if r0 > 0.0 else None)
-    skip = min(transient_skip(pred), 0.5 * max(spec.duration - float(t[i0]), 0.0))
+    r0 = float(math.hypot(q[i0], r[i0]))
+    pred = forecast(params, model, r0 if r0 > 0.0 else None)
+    skip = min(pred.skip, 0.5 * max(spec.duration - float(t[i0]), 0.0))
     if model == "coupled":
         ma2 = params.effective_slider_mass * params.slider_offset**2
         inertia = (params.inertia_spin, params.inertia_transverse + ma2, params.iz + ma2)
     else:
         inertia = (params.inertia_spin, params.inertia_transverse, params.inertia_transverse)
-    out: dict[str, Any] = {"t_hat_measured": None, "t_hat_lower": None, "t_hat_upper": None}
+    return FitInput(
+        i0=i0,
+        r0=r0,
+        start=float(t[i0]) + skip,
+        inertia=inertia if inertia[0] not in (inertia[1], inertia[2]) else None,
+        hint=pred.hint,
+        prediction=pred.columns,
+    )
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """The linear theory's part of a row: ``columns`` (the predicted columns),
+    ``skip`` (the slider transient to leave out of the fit [s], report.comparison's
+    transient_skip) and ``hint`` (the nutation frequency [rad/s], None without a
+    nutation root)."""
+
+    columns: dict[str, float | None]
+    skip: float
+    hint: float | None
+
+
+def forecast(params: DamperParameters, model: Model, r0: float | None) -> Forecast:
+    """:func:`~nutation_sim.core.analytic.predict`'s answer for one run."""
+    pred = predict(params, model, r0)
     nut = pred.nutation_root
+    return Forecast(
+        columns={
+            "t_hat_predicted": _finite(pred.t_hat),
+            "t_hat_approx": _finite(pred.t_hat_approx),
+            "y_max_predicted": _finite(pred.y_max_approx),
+            "spin_axis_offset_predicted": _finite(pred.final_offset_angle),
+        },
+        skip=transient_skip(pred),
+        hint=None if nut is None else nut.imag,
+    )
+
+
+def fit_columns(fit: DecayFit | EstimationError) -> dict[str, Any]:
+    """The fit's columns of a row: a fit, or the reason it failed."""
+    out: dict[str, Any] = {"t_hat_measured": None, "t_hat_lower": None, "t_hat_upper": None}
+    if isinstance(fit, EstimationError):
+        out["fit_status"] = f"FIT_FAILED: {fit}"
+        return out
+    out["fit_status"] = fit.status.name
+    out["t_hat_measured"] = _finite(fit.t_hat)
+    if fit.t_hat_interval is not None:
+        out["t_hat_lower"] = _finite(fit.t_hat_interval[0])
+        out["t_hat_upper"] = _finite(fit.t_hat_interval[1])
+    return out
+
+
+@dataclass(frozen=True)
+class Record:
+    """The sampled columns the metrics read (n samples): t [s], p [rad/s], y [m],
+    nutation [rad] (body x to H), axis (n, 3) (body x in the inertial frame [1]),
+    contacts (end-stop impacts by the last sample) and pinned (samples resting
+    pinned on a stop)."""
+
+    t: np.ndarray
+    p: np.ndarray
+    y: np.ndarray
+    nutation: np.ndarray
+    axis: np.ndarray
+    contacts: int
+    pinned: int
+
+
+def metric_columns(draw: Draw, spec: CampaignSpec, inp: FitInput, rec: Record) -> dict[str, Any]:
+    """The measured metrics of a row (module docstring) and the prediction."""
+    params = draw.params
+    assert params is not None
+    coning = 2.0 * math.pi / (params.spin_rate * params.inertia_ratio)
+    at = spec.requirements.nutation_angle_time
+    out: dict[str, Any] = {
+        "r0": inp.r0,
+        "y_max": float(np.max(np.abs(rec.y))),
+        "contacts": rec.contacts,
+        "pinned_time": float(rec.pinned) / spec.output_rate,
+        "nutation_angle_end": float(rec.nutation[-1]),
+        "spin_axis_offset_end": final_offset(rec.t, rec.axis, inp.i0, coning),
+        "spin_rate_change": float(rec.p[-1] - rec.p[0]),
+        "nutation_angle_at": None if at is None else float(np.interp(at, rec.t, rec.nutation)),
+    }
+    out.update(inp.prediction)
+    return out
+
+
+def _measure(draw: Draw, spec: CampaignSpec, traj: Telemetry) -> dict[str, Any]:
+    """Fit and metrics of one simulated run (see the module docstring)."""
+    t = traj.t
+    inp = fit_input(draw, spec, t, traj.q, traj.r, forecast)
+    fit: DecayFit | EstimationError
     try:
         fit = fit_decay(
             t,
             traj.q,
             traj.r,
-            inertia=inertia if inertia[0] not in (inertia[1], inertia[2]) else None,
-            start=float(t[i0]) + skip,
+            inertia=inp.inertia,
+            start=inp.start,
             modes=2,
-            nutation_frequency=None if nut is None else nut.imag,
+            nutation_frequency=inp.hint,
         )
-        out["fit_status"] = fit.status.name
-        out["t_hat_measured"] = _finite(fit.t_hat)
-        if fit.t_hat_interval is not None:
-            out["t_hat_lower"] = _finite(fit.t_hat_interval[0])
-            out["t_hat_upper"] = _finite(fit.t_hat_interval[1])
     except EstimationError as exc:
-        out["fit_status"] = f"FIT_FAILED: {exc}"
-    coning = 2.0 * math.pi / (params.spin_rate * params.inertia_ratio)
-    req = spec.requirements
-    nutation = traj.need("nutation_angle")
-    p = traj.need("p")
-    out.update(
-        r0=r0,
-        y_max=float(np.max(np.abs(traj.need("y")))),
+        fit = exc
+    out = fit_columns(fit)
+    rec = Record(
+        t=t,
+        p=traj.need("p"),
+        y=traj.need("y"),
+        nutation=traj.need("nutation_angle"),
+        axis=traj.need("spin_axis"),
         contacts=int(traj.need("contact_count")[-1]),
-        pinned_time=float(np.count_nonzero(traj.need("status") & STATUS_PINNED)) / spec.output_rate,
-        nutation_angle_end=float(nutation[-1]),
-        spin_axis_offset_end=_final_offset(traj, i0, coning),
-        spin_rate_change=float(p[-1] - p[0]),
-        nutation_angle_at=(
-            None
-            if req.nutation_angle_time is None
-            else float(np.interp(req.nutation_angle_time, t, nutation))
-        ),
-        t_hat_predicted=_finite(pred.t_hat),
-        t_hat_approx=_finite(pred.t_hat_approx),
-        y_max_predicted=_finite(pred.y_max_approx),
-        spin_axis_offset_predicted=_finite(pred.final_offset_angle),
+        pinned=int(np.count_nonzero(traj.need("status") & STATUS_PINNED)),
     )
+    out.update(metric_columns(draw, spec, inp, rec))
     return out
 
 

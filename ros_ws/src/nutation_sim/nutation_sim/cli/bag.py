@@ -1,9 +1,15 @@
 """``nutation-sim bag``: describe and recover rosbag2 MCAP bags.
 
-``bag info BAG [--json] [--verify]`` prints topics, counts, duration, files and
-the stored run info; a damaged bag is described (``truncated``, losses), not
-refused. Exit code 0 for a sound bag, 1 for a damaged one that was described,
-2 for an error (no bag, not MCAP...).
+``bag info BAG [--json] [--verify] [--namespace NS]`` prints topics, counts,
+duration, files and the stored run info; a damaged bag is described (``truncated``,
+losses), not refused. Exit code 0 for a sound bag, 1 for a damaged one that was
+described, 2 for an error (no bag, not MCAP, no such vehicle...).
+
+A fleet's bag (one vehicle per namespace, see
+:func:`nutation_sim.suite.telemetry.vehicle_namespaces`) is described whole with the
+list of its vehicles; its run info is left out, since it holds whichever vehicle's
+prediction the recorder received first. ``--namespace /sc2`` describes that vehicle:
+its topics and counts, and its own parameters and prediction (its DecayPrediction).
 
 ``bag recover BAG [--json]`` rewrites the files a killed recorder left, keeping
 the originals as ``*.orig``. Exit code 0 when the bag is readable afterwards.
@@ -17,6 +23,7 @@ Exit code 0 (also when there was nothing to rewrite).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from datetime import datetime, timezone
@@ -44,6 +51,11 @@ def register(subparsers: Any) -> None:
     info.add_argument("--json", action="store_true", help="print JSON instead of a table")
     info.add_argument(
         "--verify", action="store_true", help="decompress every chunk and check its CRC"
+    )
+    info.add_argument(
+        "--namespace",
+        metavar="NS",
+        help="one vehicle of a fleet's bag, e.g. /sc2: its topics, counts and run",
     )
     info.set_defaults(func=cmd_info)
 
@@ -87,7 +99,16 @@ def _size(n: int) -> str:
     return f"{n} B"  # pragma: no cover
 
 
-def format_info(info: BagInfo) -> str:
+@dataclasses.dataclass(frozen=True)
+class VehicleView:
+    """Which vehicles a bag holds and which one ``bag info`` shows (None: the whole
+    bag); the run info shown is that vehicle's (a fleet's bag: none without one)."""
+
+    vehicles: list[str]
+    namespace: str | None
+
+
+def format_info(info: BagInfo, view: VehicleView | None = None) -> str:
     lines = [
         f"Bag:            {info.path}",
         f"State:          {'TRUNCATED' if info.truncated else 'damaged' if info.damaged else 'ok'}"
@@ -97,6 +118,9 @@ def format_info(info: BagInfo) -> str:
         + (f" v{info.metadata_version}" if info.metadata_version is not None else ""),
         f"ROS distro:     {info.ros_distro or '-'}",
         f"Size:           {_size(info.size_bytes)} in {len(info.files)} file(s)",
+    ]
+    lines += _vehicle_lines(view)
+    lines += [
         f"Messages:       {info.message_count}",
         f"Duration:       {info.duration:.9f} s",
     ]
@@ -127,12 +151,67 @@ def format_info(info: BagInfo) -> str:
     return "\n".join(lines)
 
 
+def _vehicle_lines(view: VehicleView | None) -> list[str]:
+    if view is None or (view.namespace is None and len(view.vehicles) < 2):
+        return []
+    if view.namespace is None:
+        return [
+            f"Vehicles:       {len(view.vehicles)} ({', '.join(view.vehicles)}); each has its "
+            "own run parameters: bag info --namespace NS shows one"
+        ]
+    return [
+        f"Vehicle:        {view.namespace} of {', '.join(view.vehicles)} "
+        "(its topics, counts and run; times and files are the whole bag's)"
+    ]
+
+
+def _select_vehicle(info: BagInfo, namespace: str | None) -> tuple[BagInfo, VehicleView]:
+    """``info`` narrowed to the vehicle in ``namespace`` (a fleet's bag: with that
+    vehicle's own run), or of the whole bag (a fleet's: without the run info, which
+    is one unknown vehicle's). VehicleChoiceError for a namespace without a vehicle."""
+    from nutation_sim.suite.telemetry import (
+        VehicleChoiceError,
+        normalise_namespace,
+        read_stored_run,
+        topic_namespace,
+        vehicle_namespaces,
+    )
+
+    vehicles = vehicle_namespaces(info.topics)
+    if namespace is None:
+        if len(vehicles) > 1:
+            info = dataclasses.replace(info, run_parameters=None, run_prediction=None)
+        return info, VehicleView(vehicles, None)
+    ns = normalise_namespace(namespace)
+    if ns not in vehicles:
+        raise VehicleChoiceError(
+            f"bag {info.path} has no vehicle in namespace {ns}; it holds "
+            + (", ".join(vehicles) if vehicles else "no vehicle telemetry")
+        )
+    topics = [t for t in info.topics if topic_namespace(t.name) == ns]
+    info = dataclasses.replace(
+        info, topics=topics, message_count=sum(t.message_count for t in topics)
+    )
+    if len(vehicles) > 1:
+        run = read_stored_run(info.path, namespace=ns)
+        info = dataclasses.replace(
+            info,
+            run_parameters=None if run is None else run.raw_parameters,
+            run_prediction=None if run is None else run.prediction,
+        )
+    return info, VehicleView(vehicles, ns)
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     info = bag_info(args.bag, verify=args.verify)
+    info, view = _select_vehicle(info, args.namespace)
     if args.json:
-        print(json.dumps(info.to_dict(), indent=2))
+        out = info.to_dict()
+        out["vehicles"] = view.vehicles
+        out["namespace"] = view.namespace
+        print(json.dumps(out, indent=2))
     else:
-        print(format_info(info))
+        print(format_info(info, view))
     return EXIT_DAMAGED if info.damaged else EXIT_OK
 
 

@@ -1,7 +1,9 @@
 """``nutation-sim compare BAG``: a recording's decay against the analytic predictions.
 
 Reads the telemetry (DamperState, else Imu; ``--topic`` for another or a namespaced
-one) and the parameters the bag stores (or ``--params FILE``), fits the decay after
+one; ``--namespace /sc2`` for one vehicle of a fleet's bag, which without it is
+refused with the list of its namespaces) and the parameters the bag stores (the
+vehicle's own DecayPrediction in a fleet's bag; or ``--params FILE``), fits the decay after
 the last impulse and the slider's transient, and prints measured and predicted side
 by side. The analysis itself is :func:`nutation_sim.report.comparison.compare_bag`.
 """
@@ -32,6 +34,11 @@ def register(subparsers: Any) -> None:
     parser.add_argument("bag", type=Path, help="rosbag2 directory (or .mcap file)")
     parser.add_argument(
         "--topic", help="telemetry topic (default: the DamperState topic, else Imu)"
+    )
+    parser.add_argument(
+        "--namespace",
+        metavar="NS",
+        help="the vehicle of a fleet's bag, e.g. /sc2 (needed when the bag holds several)",
     )
     parser.add_argument(
         "--params", metavar="FILE", help="ROS parameter file (needed if the bag stores none)"
@@ -92,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         end=args.end,
         modes=args.modes,
         detect=args.detect_impulses,
+        namespace=args.namespace,
     )
     figures: list[Path] = []
     if args.plot is not None or args.report is not None:

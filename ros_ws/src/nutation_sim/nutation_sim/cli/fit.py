@@ -2,7 +2,9 @@
 
 Input is a CSV file whose header names at least ``t,q,r`` (time [s], body rates
 [rad/s]; an optional ``p`` column is the spin rate, other columns are ignored), or a
-bag (``--bag BAG --topic T``, through ``nutation_sim.bag``), read into a
+bag (``--bag BAG --topic T``, through ``nutation_sim.bag``; ``--namespace /sc2`` for
+one vehicle of a fleet's bag: its DamperState, else Imu, topic, or ``--topic``
+resolved in it), read into a
 :class:`~nutation_sim.core.telemetry.Telemetry`. The batch fit (matrix
 pencil + least squares) is the default; ``--online`` replays the samples through the
 EKF and reports when it first converged.
@@ -47,6 +49,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     parser.add_argument("--bag", type=Path, help="read a rosbag2 directory instead of a CSV")
     parser.add_argument("--topic", help="body-rate topic in the bag")
+    parser.add_argument(
+        "--namespace",
+        metavar="NS",
+        help="the vehicle of a fleet's bag, e.g. /sc2 (default topic: its DamperState, "
+        "else Imu; a relative --topic is resolved in it)",
+    )
     parser.add_argument("--online", action="store_true", help="replay through the online EKF")
     parser.add_argument(
         "--bridge-gaps",
@@ -192,9 +200,9 @@ def _check_time(t: np.ndarray, source: str, *, first_line: int | None = None) ->
         )
 
 
-def read_bag_rates(path: Path, topic: str) -> Telemetry:
-    """Rates of ``topic`` in the bag at ``path``
-    (:func:`nutation_sim.suite.telemetry.read_rates`).
+def read_bag_rates(path: Path, topic: str | None, namespace: str | None = None) -> Telemetry:
+    """Rates of ``topic`` in the bag at ``path``, of the vehicle in ``namespace``
+    when given (:func:`nutation_sim.suite.telemetry.read_rates`).
 
     The bag reader is imported only here, so that ``fit`` on a CSV file never loads
     the bag layer and works without it.
@@ -209,9 +217,24 @@ def read_bag_rates(path: Path, topic: str) -> Telemetry:
         raise BagError(
             f"reading bags needs nutation_sim.suite.telemetry, which cannot be imported: {exc}"
         ) from None
-    rates = read_rates(path, topic)
-    _check_time(rates.t, f"{path} [{topic}]")
+    rates = read_rates(path, topic, namespace=namespace)
+    _check_time(rates.t, f"{path} [{rates.topic}]")
     return rates
+
+
+def _vehicles_hint(path: Path) -> str:
+    """`` or --namespace NS (it holds ...)`` for a bag of several vehicles, else ''."""
+    try:
+        from nutation_sim.bag.reader import BagReader
+        from nutation_sim.suite.telemetry import vehicle_namespaces
+
+        with BagReader(path) as reader:
+            vehicles = vehicle_namespaces(reader.topics)
+    except (ImportError, BagError):
+        return ""
+    if len(vehicles) < 2:
+        return ""
+    return f" or --namespace NS (it holds {len(vehicles)} vehicles: {', '.join(vehicles)})"
 
 
 def _window(rates: Telemetry, start: float | None, end: float | None) -> Telemetry:
@@ -291,6 +314,9 @@ def _print_text(fit: DecayFit, extra: dict[str, Any] | None) -> None:
         ("converged", "yes" if fit.converged else "no"),
         ("noise std (per axis)", f"{fit.noise_std:.3g} rad/s"),
     ]
+    if fit.t_grow is not None:  # a growing nutation: the time to grow tenfold
+        rows.insert(6, ("t_grow (to 10 x)", f"{fit.t_grow:.5g} s"))
+        rows.insert(7, ("t_grow 95 % interval", _format_interval(fit.t_grow_interval)))
     if fit.bias_q is not None and fit.bias_r is not None:
         rows.append(
             (
@@ -322,9 +348,9 @@ def run(args: argparse.Namespace) -> int:
     if (args.csv is None) == (args.bag is None):
         raise InputFileError("give either a CSV file or --bag BAG --topic TOPIC")
     if args.bag is not None:
-        if not args.topic:
-            raise InputFileError("--bag needs --topic TOPIC")
-        rates = read_bag_rates(args.bag, args.topic)
+        if not args.topic and args.namespace is None:
+            raise InputFileError("--bag needs --topic TOPIC" + _vehicles_hint(args.bag))
+        rates = read_bag_rates(args.bag, args.topic or None, args.namespace)
     else:
         rates = read_csv_rates(args.csv)
     rates = _window(rates, args.start, args.end)

@@ -1,7 +1,7 @@
 """``nutation-sim montecarlo``: a Monte Carlo dispersion campaign on Dask.
 
     nutation-sim montecarlo CAMPAIGN.yaml --out DIR [--runs N]
-        [--workers K | --scheduler tcp://HOST:8786] [--json]
+        [--workers K | --scheduler tcp://HOST:8786] [--engine batch|scalar] [--json]
 
 Runs the campaign's missing runs (all of them the first time; after an
 interruption only those not yet stored), then writes ``DIR/summary.json``,
@@ -60,6 +60,13 @@ def register(subparsers: Any) -> None:
         "--scheduler",
         metavar="tcp://HOST:PORT",
         help="address of a running Dask scheduler (its workers need nutation_sim installed)",
+    )
+    parser.add_argument(
+        "--engine",
+        choices=("batch", "scalar"),
+        default="batch",
+        help="batch: many runs integrated and fitted together (default); scalar: one run "
+        "at a time, the reference (same rows)",
     )
     parser.add_argument(
         "--json", action="store_true", help="print summary.json on stdout (no progress bar)"
@@ -122,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
                 workers=workers,
                 scheduler=args.scheduler,
                 progress=not args.json and sys.stderr.isatty(),
+                engine=args.engine,
             )
     except KeyboardInterrupt:
         print(

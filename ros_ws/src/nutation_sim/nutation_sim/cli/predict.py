@@ -1,4 +1,6 @@
-"""``nutation-sim predict``: the analytic decay prediction for one parameter set.
+"""``nutation-sim predict``: the analytic decay (or growth) prediction for one
+parameter set, or with ``--stack FILE`` for the satellite on its upper stage before
+separation (the growth and the nutation angle at separation).
 
 Parameters come from a ROS parameter file (``--params``), from the paper's
 dimensionless groups, or from SI values; flags override the file. The helpers
@@ -9,15 +11,19 @@ dimensionless groups, or from SI values; flags override the file. The helpers
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from typing import Any
 
 from nutation_sim.config.paramfile import load_parameters
+from nutation_sim.config.stackfile import load_stack
 from nutation_sim.core.analytic import Prediction, predict
+from nutation_sim.core.analytic.prediction import regime_note
 from nutation_sim.core.integrator import InitialState
 from nutation_sim.core.params import DEFAULT_SLIDER_TRAVEL, MODELS, MOUNTS, DamperParameters, Model
 from nutation_sim.core.serialise import finite_or_none
+from nutation_sim.core.stack import StackPrediction, predict_stack
 from nutation_sim.errors import ParameterError
 
 __all__ = [
@@ -242,12 +248,39 @@ def register(subparsers: Any) -> None:
         "(to 10 %), the paper's approximations and the optimal omega_n.",
     )
     add_parameter_arguments(parser)
+    parser.add_argument(
+        "--stack",
+        metavar="FILE",
+        help="stack file (the satellite on its upper stage before separation): the "
+        "growth and the nutation angle at separation, linear and from a nonlinear run; "
+        "only --model and --json apply with it",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
 
 def _fmt(value: float | None, unit: str, spec: str = ".6g") -> str:
     return "n/a" if value is None else f"{value:{spec}} {unit}"
+
+
+def _rate_lines(prediction: Prediction) -> list[str]:
+    """The decay lines (t_hat) or, for a growing nutation, the growth lines (alpha,
+    t_grow, doubling time), each exact and from the paper's F/2."""
+    half_f = prediction.damping_factor_approx
+    lines = [f"F/2 (paper approx)    {_fmt(half_f, '1/s')} (> 0 decays, < 0 grows)"]
+    if prediction.regime == "growth":
+        lines.append(f"growth rate alpha     {_fmt(prediction.growth_rate, '1/s')}")
+        lines.append(f"t_grow (exact)        {_fmt(prediction.t_grow, 's')} (ln 10 / alpha)")
+        lines.append(f"doubling time         {_fmt(prediction.doubling_time, 's')} (ln 2 / alpha)")
+        lines.append(f"t_grow (paper F/2)    {_fmt(prediction.t_grow_approx, 's')}")
+        if prediction.model == "coupled":
+            lines.append(f"t_grow (paper model)  {_fmt(prediction.t_grow_paper, 's')}")
+        return lines
+    lines.append(f"t_hat (exact)         {_fmt(prediction.t_hat, 's')}")
+    lines.append(f"t_hat (paper F/2)     {_fmt(prediction.t_hat_approx, 's')}")
+    if prediction.model == "coupled":
+        lines.append(f"t_hat (paper model)   {_fmt(prediction.t_hat_paper, 's')}")
+    return lines
 
 
 def format_table(prediction: Prediction) -> str:
@@ -270,10 +303,8 @@ def format_table(prediction: Prediction) -> str:
         + ("n/a" if nut is None else f"{nut.real:+.6g} 1/s {nut.imag:+.6g}i rad/s")
     )
     lines.append(f"stable                {'yes' if prediction.stable else 'no'}")
-    lines.append(f"t_hat (exact)         {_fmt(prediction.t_hat, 's')}")
-    lines.append(f"t_hat (paper F/2)     {_fmt(prediction.t_hat_approx, 's')}")
-    if prediction.model == "coupled":
-        lines.append(f"t_hat (paper model)   {_fmt(prediction.t_hat_paper, 's')}")
+    lines.append(f"regime                {prediction.regime} ({regime_note(prediction.regime)})")
+    lines.extend(_rate_lines(prediction))
     opt = prediction.omega_n_optimal
     lines.append(
         f"omega_n optimal       {_fmt(opt, 'rad/s')}"
@@ -292,8 +323,66 @@ def format_table(prediction: Prediction) -> str:
     return "\n".join(lines)
 
 
+def _deg(angle: float) -> str:
+    return f"{angle:.6g} rad ({math.degrees(angle):.4g} deg)"
+
+
+def format_stack(result: StackPrediction) -> str:
+    """The stack report: growth, then the nutation angle at separation, units on
+    every line."""
+    pred, stack = result.prediction, result.stack
+    lines = [
+        f"stack                 sigma {result.parameters.inertia_ratio:.6g} [1], "
+        f"mu {result.parameters.mass_ratio:.6g} [1], mount {stack.mount}",
+        f"separation time       {stack.separation_time:.6g} s",
+        f"lateral rate r0       {stack.lateral_rate:.6g} rad/s",
+        f"growth factor         {result.growth_factor:.6g} [1] (exp(alpha t_sep))",
+        f"nutation at spin-up   {_deg(result.initial_angle)}",
+        f"nutation at sep. lin. {_deg(result.angle_linear)}",
+        f"nutation at sep. run  {_deg(result.angle_nonlinear)}",
+        f"nutation max (run)    {_deg(result.angle_nonlinear_max)}",
+        f"slider at sep. lin.   {_fmt(result.slider_amplitude_linear, 'm')}",
+        f"slider max (run)      {result.slider_max:.6g} m"
+        f" (travel {result.parameters.slider_travel:.6g} m, "
+        f"{result.end_stop_contacts} end-stop contacts)",
+    ]
+    if result.diverged_at is not None:
+        lines.append(
+            f"run failed at         {result.diverged_at:.6g} s (no finite step; held since)"
+        )
+    return format_table(pred) + "\n" + "\n".join(lines)
+
+
+def _run_stack(args: argparse.Namespace) -> int:
+    """``predict --stack FILE``: the stack phase's growth and separation angle."""
+    given = [
+        flag
+        for dest, (flag, _, _) in {**_GROUP_FLAGS, **_SI_FLAGS, **_INITIAL_FLAGS}.items()
+        if getattr(args, dest, None) is not None
+    ]
+    if getattr(args, "params", None):
+        given.insert(0, "--params")
+    if getattr(args, "mount", None):
+        given.append("--mount")
+    if given:
+        raise ParameterError(
+            f"--stack takes its parameters from the stack file; drop {', '.join(given)}"
+        )
+    stack, satellite = load_stack(args.stack)
+    if args.model:
+        stack = dataclasses.replace(stack, model=args.model)
+    result = predict_stack(stack, satellite)
+    if args.json:
+        print(json.dumps(finite_or_none(result.to_dict()), allow_nan=False))
+    else:
+        print(format_stack(result))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Compute and print the prediction; returns the exit code."""
+    if getattr(args, "stack", None):
+        return _run_stack(args)
     params, model, initial, r_given = parameters_from_args(args)
     prediction = predict(params, model, initial.r if r_given else None)
     if args.json:

@@ -223,6 +223,8 @@ def _print_summary(summary: dict[str, Any], prediction: Prediction) -> None:
         + " predicted"
         + ("" if approx is None else f" (paper F/2: {approx:.6g} s)")
     )
+    if prediction.t_grow is not None:  # a minor-axis spinner: the nutation grows
+        print(f"t_grow       {prediction.t_grow:.6g} s predicted (to 10 x, ln 10 / alpha)")
     print(f"end stops    {summary['contacts']} contact(s)")
     print(f"elapsed      {summary['elapsed']:.2f} s")
 
@@ -276,6 +278,8 @@ def run(args: argparse.Namespace) -> int:
         "impulses": scenario["impulses"],
         "t_hat_predicted": prediction.t_hat,
         "t_hat_approx": prediction.t_hat_approx,
+        "regime": prediction.regime,
+        "t_grow_predicted": prediction.t_grow,
         "contacts": int(traj.need("contact_count")[-1]) if traj.t.size else 0,
         "elapsed": time.monotonic() - started,
     }

@@ -225,7 +225,8 @@ class DamperParameters:
 
     @property
     def inertia_ratio(self) -> float:
-        """sigma = Ix / Iy [1]; > 1 for a major-axis spinner."""
+        """sigma = Ix / Iy [1]; > 1 for a major-axis spinner, < 1 for a minor-axis
+        (prolate) one such as a satellite on its upper stage."""
         return self.inertia_spin / self.inertia_transverse
 
     @property
@@ -263,7 +264,9 @@ class DamperParameters:
 
     @property
     def nutation_frequency(self) -> float:
-        """Omega = p (sigma - 1), body-frame nutation frequency of the rigid body [rad/s]."""
+        """Omega = p (sigma - 1), body-frame nutation frequency of the rigid body [rad/s];
+        negative for a minor-axis spinner (the nutation turns the other way in the body),
+        0 at sigma = 1."""
         return self.spin_rate * (self.inertia_ratio - 1.0)
 
     # -- checks tied to a use ------------------------------------------------------
@@ -271,33 +274,35 @@ class DamperParameters:
     def require_major_axis(self) -> None:
         """Raise ParameterError unless x is the major axis (Ix > Iy and Ix > Iz).
 
-        The paper's analysis (Omega > 0, energy sink stabilising) needs it; the
-        coupled model does not, and can show that a minor-axis spinner is unstable.
+        A use that needs a decaying nutation (the free satellite's damping time)
+        checks it; both models themselves accept a minor-axis spinner, whose
+        nutation an energy sink makes grow (the stack before separation).
         """
         if self.inertia_spin <= max(self.inertia_transverse, self.iz):
             raise ParameterError(
                 f"inertia_ratio sigma = Ix/Iy = {self.inertia_ratio!r} (Ix = "
                 f"{self.inertia_spin!r}, Iy = {self.inertia_transverse!r}, Iz = {self.iz!r} "
-                "kg m^2): the paper's model needs a major-axis spinner, sigma > 1"
+                "kg m^2): a decaying nutation needs a major-axis spinner, sigma > 1"
             )
 
     def check_for_model(self, model: str) -> Model:
         """Check these parameters suit ``model``; return the model name.
 
         ``'paper'`` requires Iz = Iy (the published equations assume a symmetric
-        body) and sigma > 1. ``'coupled'`` takes any valid parameters.
+        body); its equations hold for any sigma = Ix/Iy, only the paper's
+        nomenclature assumes sigma > 1. ``'coupled'`` takes any valid parameters.
         """
         checked = check_model(model)
-        if checked == "paper":
-            if self.inertia_transverse_z is not None and not math.isclose(
-                self.inertia_transverse_z, self.inertia_transverse, rel_tol=1e-12
-            ):
-                raise ParameterError(
-                    f"inertia_transverse_z = {self.inertia_transverse_z!r} kg m^2 differs "
-                    f"from inertia_transverse = {self.inertia_transverse!r}: the paper's "
-                    "model assumes Iz = Iy; use model 'coupled' for an asymmetric body"
-                )
-            self.require_major_axis()
+        if (
+            checked == "paper"
+            and self.inertia_transverse_z is not None
+            and not math.isclose(self.inertia_transverse_z, self.inertia_transverse, rel_tol=1e-12)
+        ):
+            raise ParameterError(
+                f"inertia_transverse_z = {self.inertia_transverse_z!r} kg m^2 differs "
+                f"from inertia_transverse = {self.inertia_transverse!r}: the paper's "
+                "model assumes Iz = Iy; use model 'coupled' for an asymmetric body"
+            )
         return checked
 
     # -- construction from and to other forms --------------------------------------

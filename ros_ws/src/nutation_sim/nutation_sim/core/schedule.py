@@ -13,6 +13,8 @@ What the ``dynamics``, ``damper`` and host nodes share, written once:
 * :class:`SimulationClock`: the three clock modes (``internal``, ``publish``,
   ``external``): wall-clock pacing, an external clock's origin and its jumps back,
   and the stamp of each output;
+* :class:`ClockGate`: a lockstep host that follows another's /clock steps only up
+  to its latest tick;
 * :class:`SimulatorRun`: a :class:`~nutation_sim.core.integrator.Simulator` restarted
   in place (new parameters from the current state, or a reset), carrying
   simulation time and the end-stop contact count across restarts.
@@ -37,6 +39,7 @@ from nutation_sim.errors import NutationSimError
 
 __all__ = [
     "CLOCK_MODES",
+    "ClockGate",
     "ClockMode",
     "ImpulseOutcome",
     "ImpulseQueue",
@@ -321,6 +324,27 @@ class SimulationClock:
             self.origin = clock
             return 0.0, True
         return target, False
+
+
+class ClockGate:
+    """The latest tick of a followed clock, and whether a time is reached by it.
+
+    :meth:`tick` records a tick [s] and says whether the clock jumped back (before
+    the latest tick by more than the stamps' 1 ns rounding); :meth:`allows` whether
+    time ``t`` [s] lies at or before the latest tick (within that rounding). No tick
+    yet: nothing is allowed.
+    """
+
+    def __init__(self) -> None:
+        self.latest = -math.inf
+
+    def tick(self, clock: float) -> bool:
+        jumped = clock < self.latest - 1e-9 - 1e-12 * abs(self.latest)
+        self.latest = clock if jumped else max(self.latest, clock)
+        return jumped
+
+    def allows(self, t: float) -> bool:
+        return t <= self.latest + 1e-9 + 1e-12 * abs(t)
 
 
 def continue_from(state: SimState, travel: float) -> InitialState:

@@ -19,6 +19,7 @@ from nutation_sim.estimation.crb import (
     crb_alpha_times,
     crb_elliptic,
     crb_omega,
+    crb_t_grow,
     crb_t_hat,
     fisher_information,
 )
@@ -32,6 +33,8 @@ from nutation_sim.estimation.result import (
     damping_time,
     damping_time_interval,
     damping_time_std,
+    growth_time,
+    growth_time_interval,
 )
 
 __all__ = [
@@ -45,6 +48,7 @@ __all__ = [
     "crb_alpha_times",
     "crb_elliptic",
     "crb_omega",
+    "crb_t_grow",
     "crb_t_hat",
     "damping_time",
     "damping_time_interval",
@@ -53,6 +57,8 @@ __all__ = [
     "detection_threshold",
     "fisher_information",
     "fit_decay",
+    "growth_time",
+    "growth_time_interval",
     "lateral_signal",
     "matrix_pencil",
     "nutation_frequency",

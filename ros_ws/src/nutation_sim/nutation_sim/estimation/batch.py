@@ -724,3 +724,202 @@ def fit_decay(
         bias=bias,
         saturated=saturated,
     )
+
+
+# ---------------------------------------------------------------------------------
+# Many records at once: the refinement and the covariance of :func:`solve` for a
+# stack of records of one layout (same ``elliptic`` and number of modes, no bias).
+# Records are rows padded to one length with weight 0; every reduction runs along a
+# row, so a record's result does not depend on the others in its stack.
+
+#: Scaled step, relative to the scaled parameters, at which a stacked refinement
+#: stops: the parameters then sit within about 1e-8 of the minimum (the data's
+#: model error makes the convergence linear, so a tighter bound costs iterations
+#: far below the campaign's 1e-6 comparison).
+STACK_TOLERANCE = 1e-9
+#: Relative cost reduction at which a stacked refinement stops.
+STACK_FLAT = 1e-14
+#: Iterations of a stacked refinement before a record counts as not converged.
+STACK_MAX_ITERATIONS = 60
+
+
+def start_theta(
+    t: np.ndarray, z: np.ndarray, k: float, *, modes: int, elliptic: bool, hint: float | None
+) -> np.ndarray | None:
+    """The start :func:`solve` refines from when its first window is the whole record
+    (the pencil's poles with linear amplitudes); None when :func:`solve` would first
+    refine shorter windows (then only :func:`solve` itself gives its answer)."""
+    needed = MIN_SAMPLES_PER_MODE * modes
+    poles, t_seed_end = _seed(t, z, modes, elliptic, hint, False, k)
+    tau = t - float(t[0])
+    window_end = max(t_seed_end - float(t[0]), float(tau[min(tau.size - 1, 2 * needed)]))
+    if int(np.searchsorted(tau, window_end, side="right")) < tau.size:
+        return None
+    return linear_amplitudes(poles, tau, z, k, elliptic)
+
+
+def _stack_model(
+    theta: np.ndarray, tau: np.ndarray, elliptic: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Model z (B, N), exp((alpha + i Omega) tau) (B, N) and the extra modes'
+    exponentials (B, M, N) of stacked theta (B, P)."""
+    m_nut = nutation_params(elliptic)
+    alpha, omega = theta[:, m_nut - 2, None], theta[:, m_nut - 1, None]
+    e1 = np.exp(np.minimum(alpha * tau, MAX_EXPONENT) + 1j * (omega * tau))
+    m = (theta[:, 0] + 1j * theta[:, 1])[:, None] * e1
+    if elliptic:
+        m = m + (theta[:, 2] + 1j * theta[:, 3])[:, None] * e1.conj()
+    p = theta[:, m_nut:].reshape(theta.shape[0], -1, MODE_PARAMS)
+    arg = p[:, :, 2, None] * tau[:, None, :]
+    ex = np.exp(np.minimum(arg, MAX_EXPONENT) + 1j * (p[:, :, 3, None] * tau[:, None, :]))
+    for j in range(p.shape[1]):
+        m = m + (p[:, j, 0] + 1j * p[:, j, 1])[:, None] * ex[:, j]
+    return m, e1, ex
+
+
+def _stack_residuals(
+    theta: np.ndarray, tau: np.ndarray, z: np.ndarray, k: np.ndarray, w: np.ndarray, ell: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Weighted residuals (B, 2N) as :func:`_residuals` stacks them, and the model's
+    exponentials (for :func:`_stack_derivatives` at the same theta)."""
+    m, e1, ex = _stack_model(theta, tau, ell)
+    d = (z - m) * w
+    out: np.ndarray = np.concatenate((d.real, d.imag / k[:, None]), axis=1)
+    return out, e1, ex
+
+
+def _put(rows: np.ndarray, col: int, value: np.ndarray, kinv: np.ndarray, turn: bool) -> None:
+    """Row ``col`` of the (B, P, 2N) derivatives: the real and (scaled) imaginary
+    parts of ``value`` (B, N), or of i ``value`` when ``turn``."""
+    n = value.shape[1]
+    if turn:
+        rows[:, col, :n] = -value.imag
+        rows[:, col, n:] = value.real * kinv
+    else:
+        rows[:, col, :n] = value.real
+        rows[:, col, n:] = value.imag * kinv
+
+
+def _stack_derivatives(
+    theta: np.ndarray,
+    tau: np.ndarray,
+    k: np.ndarray,
+    w: np.ndarray,
+    elliptic: bool,
+    e1: np.ndarray,
+    ex: np.ndarray,
+) -> np.ndarray:
+    """d(model)/d(theta) stacked as rows (B, P, 2N), weighted: minus the transposed
+    :func:`_jacobian`, each parameter's row contiguous."""
+    m_nut = nutation_params(elliptic)
+    rows = np.empty((theta.shape[0], theta.shape[1], 2 * tau.shape[1]))
+    kinv = (1.0 / k)[:, None]
+    e1w = e1 * w
+    u = (theta[:, 0] + 1j * theta[:, 1])[:, None] * e1w
+    _put(rows, 0, e1w, kinv, False)
+    _put(rows, 1, e1w, kinv, True)
+    if elliptic:
+        e2w = e1w.conj()
+        v = (theta[:, 2] + 1j * theta[:, 3])[:, None] * e2w
+        _put(rows, 2, e2w, kinv, False)
+        _put(rows, 3, e2w, kinv, True)
+        _put(rows, 4, tau * (u + v), kinv, False)
+        _put(rows, 5, tau * (u - v), kinv, True)
+    else:
+        _put(rows, 2, tau * u, kinv, False)
+        _put(rows, 3, tau * u, kinv, True)
+    p = theta[:, m_nut:].reshape(theta.shape[0], -1, MODE_PARAMS)
+    for j in range(p.shape[1]):
+        c = m_nut + MODE_PARAMS * j
+        exw = ex[:, j] * w
+        _put(rows, c, exw, kinv, False)
+        _put(rows, c + 1, exw, kinv, True)
+        tb = tau * exw * (p[:, j, 0] + 1j * p[:, j, 1])[:, None]
+        _put(rows, c + 2, tb, kinv, False)
+        _put(rows, c + 3, tb, kinv, True)
+    return rows
+
+
+def _lm_step(rows: np.ndarray, res: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Levenberg-Marquardt steps (B, P) with Marquardt's scaling, and the scales,
+    from the derivative rows of :func:`_stack_derivatives` (J = -rows^T)."""
+    a = np.matmul(rows, rows.transpose(0, 2, 1))
+    g = np.matmul(rows, res[:, :, None])[:, :, 0]
+    d = np.maximum(np.diagonal(a, axis1=1, axis2=2), 1e-300)
+    m = a + (lam[:, None] * d)[:, :, None] * np.eye(a.shape[1])
+    try:
+        step = np.linalg.solve(m, g[:, :, None])[:, :, 0]
+    except np.linalg.LinAlgError:
+        step = np.stack(
+            [np.linalg.lstsq(mi, gi, rcond=None)[0] for mi, gi in zip(m, g, strict=True)]
+        )
+    return step, d
+
+
+def refine_stack(
+    theta: np.ndarray, tau: np.ndarray, z: np.ndarray, k: np.ndarray, w: np.ndarray, elliptic: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares refinement of stacked starts theta (B, P) on records tau, z, with
+    weights w (B, N) and axis ratios k (B,): the minimum :func:`refine` converges to.
+
+    Returns (theta, converged (B,)); a record that did not converge within
+    :data:`STACK_MAX_ITERATIONS` keeps its last iterate and converged False.
+    """
+    theta = np.array(theta, dtype=float)
+    res, e1, ex = _stack_residuals(theta, tau, z, k, w, elliptic)
+    cost = np.sum(res * res, axis=1)
+    lam = np.full(theta.shape[0], 1e-3)
+    live = np.isfinite(cost)
+    done = np.zeros(theta.shape[0], dtype=bool)
+    for _ in range(STACK_MAX_ITERATIONS):
+        idx = np.flatnonzero(live & ~done)
+        if not idx.size:
+            break
+        rows = _stack_derivatives(theta[idx], tau[idx], k[idx], w[idx], elliptic, e1[idx], ex[idx])
+        step, d = _lm_step(rows, res[idx], lam[idx])
+        trial = theta[idx] + step
+        res_t, e1_t, ex_t = _stack_residuals(trial, tau[idx], z[idx], k[idx], w[idx], elliptic)
+        cost_t = np.sum(res_t * res_t, axis=1)
+        better = np.isfinite(cost_t) & (cost_t <= cost[idx])
+        small = np.sqrt(np.sum(d * step**2, axis=1)) <= STACK_TOLERANCE * np.sqrt(
+            np.sum(d * trial**2, axis=1)
+        )
+        flat = cost[idx] - cost_t <= STACK_FLAT * cost[idx]
+        acc = idx[better]
+        theta[acc], res[acc], cost[acc] = trial[better], res_t[better], cost_t[better]
+        e1[acc], ex[acc] = e1_t[better], ex_t[better]
+        lam[idx] = np.where(better, np.maximum(lam[idx] * 0.1, 1e-12), lam[idx] * 10.0)
+        done[idx] = (better & (small | flat)) | (~better & small)
+        live[idx] = lam[idx] < 1e16
+    for i in np.flatnonzero(done):
+        theta[i] = normalised(theta[i], elliptic)
+    return theta, done
+
+
+def stack_statistics(
+    theta: np.ndarray,
+    tau: np.ndarray,
+    z: np.ndarray,
+    k: np.ndarray,
+    w: np.ndarray,
+    elliptic: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What :func:`solution_from` (noise variance from the residuals, no bias) gives
+    for stacked converged fits: (rss, total, noise_var (B,), covariance (B, P, P)).
+
+    The covariance is (J^T J)^-1 s^2, inverted with J's columns scaled to unit norm
+    so that the parameters' units do not set its conditioning."""
+    res, e1, ex = _stack_residuals(theta, tau, z, k, w, elliptic)
+    rows = _stack_derivatives(theta, tau, k, w, elliptic, e1, ex)
+    rss = np.sum(res * res, axis=1)
+    samples = np.sum(w, axis=1)
+    dof = np.maximum(2.0 * samples - theta.shape[1], 1.0)
+    zw = z * w
+    total = np.sum(zw.real**2 + (zw.imag / k[:, None]) ** 2, axis=1)
+    noise_var = np.maximum(np.maximum(rss / dof, 1e-24 * total / samples), 1e-300)
+    a = np.matmul(rows, rows.transpose(0, 2, 1))
+    scale = 1.0 / np.sqrt(np.maximum(np.diagonal(a, axis1=1, axis2=2), 1e-300))
+    scaled = a * scale[:, :, None] * scale[:, None, :]
+    inv = np.linalg.pinv(scaled, rcond=1e-14, hermitian=True)
+    cov = inv * scale[:, :, None] * scale[:, None, :] * noise_var[:, None, None]
+    return rss, total, noise_var, cov

@@ -19,7 +19,8 @@ s2 / (2 A^2 Ts^2) * S0 / (S0 S2 - S1^2) with S_k = sum n^k rho^n, rho = exp(2 al
 as alpha -> 0 it tends to 6 s2 / (A^2 Ts^2 N (N^2 - 1)). S0 S2 - S1^2 = S0^2 var_w(t),
 the weighted variance of the sample times, which is how it is computed here (no
 cancellation). A is the amplitude at the first sample time. For t_hat = ln(10)/|alpha|,
-the delta method gives var(t_hat) = (ln(10) / alpha^2)^2 CRB(alpha).
+the delta method gives var(t_hat) = (ln(10) / alpha^2)^2 CRB(alpha); for a growing
+nutation (alpha > 0), t_grow = ln(10)/alpha has the same bound (:func:`crb_t_grow`).
 
 The estimators fit the nutation as an ellipse, w1 exp((alpha + i omega) t) +
 w2 exp((alpha - i omega) t), two more real parameters (w2); :func:`crb_alpha_elliptic`
@@ -109,6 +110,17 @@ def crb_t_hat(*, alpha: float, crb_alpha_value: float) -> float:
     """Delta-method bound on var(t_hat) [s^2]: (ln(10) / alpha^2)^2 CRB(alpha)."""
     if not (math.isfinite(alpha) and alpha < 0.0):
         raise ParameterError(f"t_hat exists only for alpha < 0, got {alpha!r}")
+    return (LN10 / alpha**2) ** 2 * crb_alpha_value
+
+
+def crb_t_grow(*, alpha: float, crb_alpha_value: float) -> float:
+    """Delta-method bound on var(t_grow) [s^2] for a growing nutation, t_grow =
+    ln(10)/alpha: (ln(10) / alpha^2)^2 CRB(alpha). The bound of alpha itself is the
+    same expression as for a decay (:func:`crb_alpha_times` holds for either sign):
+    with alpha > 0 the information comes mostly from the record's end, where the
+    signal is strongest, and keeps growing with the record instead of saturating."""
+    if not (math.isfinite(alpha) and alpha > 0.0):
+        raise ParameterError(f"t_grow exists only for alpha > 0, got {alpha!r}")
     return (LN10 / alpha**2) ** 2 * crb_alpha_value
 
 

@@ -629,7 +629,8 @@ class OnlineDecayEstimator:
         ia = self._main.i_alpha
         alpha = float(self._main.x[ia])
         var = c * float(self._main.P[ia, ia]) + self._model_error(c, ia)
-        if not (alpha < 0.0 and var < (self._converge_rel_std * alpha) ** 2):
+        # A growing nutation (alpha > 0, a minor-axis spinner) converges like a decay.
+        if not (alpha != 0.0 and var < (self._converge_rel_std * alpha) ** 2):
             return False
         return self._statistic(c) > self._threshold(self._n)
 

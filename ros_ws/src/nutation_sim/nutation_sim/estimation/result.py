@@ -7,6 +7,11 @@ interval comes from the alpha interval: by the delta method while the relative
 standard deviation of alpha is at most 0.2, otherwise by mapping the ends of the
 alpha interval (t_hat is then strongly skewed, and unbounded above when the alpha
 interval reaches 0).
+
+A growing nutation (alpha > 0: a minor-axis spinner, such as the satellite on its upper
+stage before separation) has instead the time to grow tenfold, t_grow = ln(10) / alpha,
+with its interval from the same alpha interval and the same two rules
+(:func:`growth_time`, :func:`growth_time_interval`).
 """
 
 from __future__ import annotations
@@ -65,6 +70,37 @@ def damping_time_interval(
     return (LN10 / -lo, LN10 / -hi if hi < 0.0 else None)
 
 
+def growth_time(alpha: float) -> float | None:
+    """t_grow = ln(10) / alpha [s] for alpha > 0 [1/s]; None when alpha <= 0."""
+    if not math.isfinite(alpha) or alpha <= 0.0:
+        return None
+    return LN10 / alpha
+
+
+def growth_time_interval(
+    alpha: float, alpha_std: float, *, z: float = Z95
+) -> tuple[float, float | None] | None:
+    """The interval of t_grow [s] matching alpha +- z alpha_std.
+
+    Returns ``(lower, upper)`` with ``upper`` None when the alpha interval reaches 0
+    (the data cannot exclude a motion that does not grow), or None when the whole
+    alpha interval is <= 0 (no growth is consistent with the data).
+    """
+    if not (math.isfinite(alpha) and math.isfinite(alpha_std)) or alpha_std < 0.0:
+        return None
+    lo = alpha - z * alpha_std
+    hi = alpha + z * alpha_std
+    if hi <= 0.0:
+        return None
+    if alpha > 0.0 and alpha_std <= SKEW_LIMIT * alpha:
+        t_grow = LN10 / alpha
+        half = z * LN10 * alpha_std / (alpha * alpha)
+        return (t_grow - half, t_grow + half)
+    # t_grow = ln10 / alpha decreases as alpha rises: the upper alpha end gives the
+    # shortest time.
+    return (LN10 / hi, LN10 / lo if lo > 0.0 else None)
+
+
 def damping_time_std(alpha: float, alpha_std: float) -> float | None:
     """Delta-method standard deviation of t_hat: ln(10) alpha_std / alpha^2 [s]."""
     if not math.isfinite(alpha) or alpha >= 0.0:
@@ -102,6 +138,8 @@ class DecayFit:
     bias_q_std: float = 0.0  # one standard deviation of bias_q [rad/s]
     bias_r_std: float = 0.0  # one standard deviation of bias_r [rad/s]
     saturated: int = 0  # samples left out of the fit as saturated [1]
+    t_grow: float | None = None  # time to grow tenfold ln(10)/alpha (GROWING only) [s]
+    t_grow_interval: tuple[float, float | None] | None = None  # 95 % [s]; upper None: unbounded
 
     @property
     def relative_std(self) -> float:
@@ -115,6 +153,7 @@ class DecayFit:
             return float(x) if math.isfinite(x) else None
 
         interval = None if self.t_hat_interval is None else list(self.t_hat_interval)
+        grow = None if self.t_grow_interval is None else list(self.t_grow_interval)
         return {
             "method": self.method,
             "status": self.status.name,
@@ -126,6 +165,8 @@ class DecayFit:
             "amplitude": finite(self.amplitude),
             "t_hat": self.t_hat,
             "t_hat_interval": interval,
+            "t_grow": self.t_grow,
+            "t_grow_interval": grow,
             "samples": self.samples,
             "converged": self.converged,
             "time": finite(self.time),
@@ -255,6 +296,7 @@ def build_fit(
         if status is FitStatus.CONVERGED:
             status = FitStatus.CONVERGING
     has_decay = detected and status is not FitStatus.GROWING
+    growing = detected and status is FitStatus.GROWING
     return DecayFit(
         method=method,
         status=status,
@@ -276,4 +318,6 @@ def build_fit(
         bias_q_std=0.0 if bias is None else bias[2],
         bias_r_std=0.0 if bias is None else bias[3],
         saturated=saturated,
+        t_grow=growth_time(alpha) if growing else None,
+        t_grow_interval=growth_time_interval(alpha, alpha_std) if growing else None,
     )

@@ -10,6 +10,7 @@ and SIGTERM, a one-line error and exit code 2 on bad parameters).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -27,6 +28,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from nutation_sim.core.params import MODEL_IDS
 from nutation_sim.errors import NutationSimError
 from nutation_sim.nodes import _entry, _teardown
+from nutation_sim.nodes._delivery import deliver
 
 EXIT_OK = 0
 EXIT_BAD_PARAMETERS = 2
@@ -103,7 +105,8 @@ class _Shutdown:
         # buffered write to stderr.
         self.received.append((signal.Signals(signum).name, self.phase))
         if self.wake is not None:
-            self.wake()
+            with contextlib.suppress(Exception):  # its node torn down already: no one to wake
+                self.wake()
 
     def __bool__(self) -> bool:
         return bool(self.received)
@@ -154,6 +157,7 @@ def _close(node: Node, shutdown: _Shutdown, name: str) -> None:
     close = getattr(node, "close", None)
     if callable(close):
         close()
+    deliver(node)
     if _entry.BOUNDED:  # an executable: its work is saved, what is left is teardown
         _teardown.arm(name)  # (the node's context may be shut down: no get_name())
     shutdown.phase = "destroying the node"

@@ -25,6 +25,7 @@ __all__ = [
     "HOST_PARAMETERS",
     "INITIAL_NAMES",
     "PHYSICS_NAMES",
+    "VISUALIZATION_PARAMETERS",
     "dynamics_system_mapping",
 ]
 
@@ -67,6 +68,18 @@ _INITIAL: tuple[Row, ...] = (
     ("initial.y", 0.0, "slider position at t = 0 and after reset [m]", -1e3, 1e3),
     ("initial.y_dot", 0.0, "slider velocity at t = 0 and after reset [m/s]", -1e6, 1e6),
 )
+#: The 3D view (nodes._markers) of the dynamics and host nodes; read-only: they fix the
+#: publisher and its timer.
+VISUALIZATION_PARAMETERS: tuple[Param, ...] = (
+    Param("visualization.rate", 20.0, "Marker output rate on the wall clock; 0 = no markers "
+          "[Hz]", range=(0.0, 1000.0), read_only=True),
+    Param("visualization.exposure", 5.0, "Length of the spin-axis trace, the paper's time "
+          "exposure [s of simulation time]", range=(1e-3, 3600.0), read_only=True),
+    Param("visualization.frame", "world", "Fixed frame of the markers", read_only=True),
+    Param("visualization.position", [0.0, 0.0, 0.0], "Place of the body's origin in the fixed "
+          "frame, x, y, z (fleet vehicles side by side) [m]", range=(-1e6, 1e6),
+          read_only=True),
+)  # fmt: skip
 #: The dynamics node's physical parameters and its initial state.
 PHYSICS_NAMES = frozenset(row[0] for row in _PHYSICS)
 INITIAL_NAMES = frozenset(row[0] for row in _INITIAL)
@@ -102,6 +115,7 @@ DYNAMICS_PARAMETERS: tuple[Param, ...] = (
          "Output steps integrated per timer tick at most (bounds the catch-up) [1]", 1, 10**7),
     ]),
     *IMU_PARAMETERS,
+    *VISUALIZATION_PARAMETERS,
 )  # fmt: skip
 
 
@@ -174,6 +188,8 @@ HOST_PARAMETERS: tuple[Param, ...] = (
         ("slider.travel", _shipped("slider.travel"), "L, for the prediction only [m]", 1e-9, 1e3),
     ], read_only=True),
     Param("frame_id", "body", "frame_id of the published messages", read_only=True),
+    Param("clock_mode", "publish", "Time: publish /clock, or follow an external /clock "
+          "(a fleet on one time).", choices=("publish", "external"), read_only=True),
     *_rows([("wait_for_subscribers", 0, "hold step 0 until imu has this many matched "
              "subscriptions (a recorder) [1]", 0, 1000)], read_only=True),
 )  # fmt: skip

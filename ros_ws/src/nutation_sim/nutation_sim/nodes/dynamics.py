@@ -66,6 +66,7 @@ from nutation_sim.nodes._common import (
     time_seconds,
 )
 from nutation_sim.nodes._imu import IMU_NAMES, ImuOutput
+from nutation_sim.nodes._markers import MarkerOutput
 from nutation_sim.nodes._parameters import NodeParameters
 from nutation_sim.nodes._tables import (
     DYNAMICS_PARAMETERS,
@@ -98,6 +99,7 @@ class DynamicsNode(Node):
         self._rate: float = self._values["publish_rate"]
         self._publish = TolerantPublish(self)
         self._imu = ImuOutput(self, self._values, self._rate, self._frame_id, self._publish)
+        self._markers = MarkerOutput(self, self._values, self._stamp)  # visualization
         # Raises a NutationSimError (exit code 2) when the parameters are inconsistent.
         self._params, _, self._initial = self._physics_from(self._values)
         sim = self._simulator(self._params, self._values, self._initial)
@@ -119,7 +121,7 @@ class DynamicsNode(Node):
         self.create_service(PredictDecay, "predict_decay", self._on_predict)
         self._time = SimulationClock(mode, self._rate)
         if mode == "external":
-            self.create_subscription(Clock, "/clock", self._on_clock, 100)
+            self.create_subscription(Clock, "/clock", self._on_clock, 1000)  # 10 s at 100 Hz
         else:  # paced against the wall clock, whatever use_sim_time says
             period = self._time.timer_period(float(self._values["time_scale"]))
             steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
@@ -267,6 +269,7 @@ class DynamicsNode(Node):
         )
         self._publish(self._state_pub, msg)
         self._imu.publish(sim_time, state, sim, self._stamp)
+        self._markers.add(sim_time, derived.spin_axis, sim)
 
     def _publish_prediction(self) -> None:
         try:

@@ -15,11 +15,19 @@ needs); subscribes ``damper_wrench`` and ``external_torque``; services
 Parameters: the dynamics node's file (``spin_rate``, ``inertia.spin``,
 ``inertia.transverse``, ``inertia.transverse_z``, ``body.mass``, ``initial.q``,
 ``initial.r``; the hub alone, about its own centre of mass); ``slider.*`` are read
-for the prediction only; ``step`` [s], ``duration`` [s] (0 = until stopped),
+for the prediction and the 3D view only; ``step`` [s], ``duration`` [s] (0 = until stopped),
 ``wrench_timeout`` [s, wall], ``frame_id``, ``external_torque.hold`` [s],
 ``external_torque.max`` [N m], ``max_impulse`` [N m s], ``wait_for_subscribers``
-(hold step 0 until ``imu`` has that many matched subscriptions). All read-only: the
-lockstep does not change its plant under way.
+(hold step 0 until ``imu`` has that many matched subscriptions), ``clock_mode``
+(``publish``: the host owns /clock; ``external``: it follows /clock, a fleet on one
+time, see :mod:`nutation_sim.nodes.lockstep`). All read-only: the lockstep does not
+change its plant under way.
+
+The 3D view, as the dynamics node's (:mod:`nutation_sim.nodes._markers`):
+``visualization`` (visualization_msgs/MarkerArray) at ``visualization.rate`` [Hz,
+wall clock; 0 = off], the hub, the rail and the slider at the place the damper's
+``slider_state`` reports, and the spin axis over the last ``visualization.exposure``
+[s]; ``visualization.frame`` and ``visualization.position`` [m] place it.
 """
 
 from __future__ import annotations
@@ -41,9 +49,11 @@ from nutation_sim.core.params import DamperParameters
 from nutation_sim.core.rigid_body import RigidBody
 from nutation_sim.errors import NutationSimError, ParameterError
 from nutation_sim.nodes._common import LATCHED, prediction_to_msg, run_node, time_msg
+from nutation_sim.nodes._markers import MarkerOutput, TracedPlant
 from nutation_sim.nodes._parameters import NodeParameters, Param
-from nutation_sim.nodes._tables import HOST_PARAMETERS
+from nutation_sim.nodes._tables import HOST_PARAMETERS, VISUALIZATION_PARAMETERS
 from nutation_sim.nodes.lockstep import LockstepHost
+from nutation_sim.suite.visualization import BodyGeometry
 
 __all__ = ["HOST_PARAMETERS", "HostNode", "declare_host_parameters", "main"]
 
@@ -90,6 +100,7 @@ def start_lockstep(
         max_torque=values["external_torque.max"],
         on_finish=end_soon,
         wait_for_subscribers=values["wait_for_subscribers"],
+        follow_clock=values.get("clock_mode") == "external",
     )
 
 
@@ -112,7 +123,7 @@ class HostNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("host", **kwargs)
-        values = declare_host_parameters(self)
+        values = declare_host_parameters(self, VISUALIZATION_PARAMETERS)
         inertia = hub_inertia(values)
         iz = inertia[2]
         for big, s1, s2 in ((inertia[0], inertia[1], iz), (inertia[1], inertia[0], iz)):
@@ -123,7 +134,10 @@ class HostNode(Node):
             values["body.mass"],
             (values["spin_rate"], values["initial.q"], values["initial.r"]),
         )
-        self.lockstep = start_lockstep(self, plant, values, step=values["step"])
+        self.markers = MarkerOutput(self, values, time_msg, scene=TracedPlant.scene)
+        geometry = BodyGeometry(values["slider.offset"], values["slider.travel"])
+        traced = TracedPlant(self, plant, self.markers, geometry)
+        self.lockstep = start_lockstep(self, traced, values, step=values["step"])
         publish_prediction(self, values)
         self.get_logger().info(
             f"hub I = {list(inertia)} kg m^2, M = {values['body.mass']:g} kg, "

@@ -22,6 +22,10 @@ does the same exchange without it):
 5. after ``duration`` [s] of simulation time (0: run until stopped) it publishes
    the final time and state, logs a summary and ends the node (exit code 0).
 
+``follow_clock`` (a fleet on one time): no ``/clock`` is published; step k waits for
+a /clock tick at or after t_k (:class:`~nutation_sim.core.schedule.ClockGate`): time
+is the clock's from 0, never ahead of it; the clock jumping back resets the plant.
+
 Angular impulses (service ``apply_impulse``, nutation_msgs/ApplyImpulse) are
 applied at the first step boundary at or after the requested time; the service
 ``reset`` (std_srvs/Trigger) starts the plant over at t = 0, which the damper sees
@@ -48,7 +52,7 @@ from std_srvs.srv import Trigger
 
 from nutation_sim.core.cosim import HostPlant
 from nutation_sim.core.effector import Wrench
-from nutation_sim.core.schedule import Schedule, boundary_index
+from nutation_sim.core.schedule import ClockGate, Schedule, boundary_index
 from nutation_sim.errors import NutationSimError
 from nutation_sim.nodes._common import STATE_QOS, time_msg, time_seconds
 from nutation_sim.suite.msgfill import gyro_covariance, init_imu
@@ -83,7 +87,8 @@ class LockstepHost:
         end); wrench_timeout: wall time to wait for a wrench [s]; frame_id: the
         body frame; external_torque_hold: how long an external torque stays on [s
         of simulation time]; max_impulse, max_torque: plausibility limits [N m s,
-        N m]; on_finish: called once when ``duration`` is reached.
+        N m]; on_finish: called once when ``duration`` is reached; follow_clock:
+        follow /clock instead of publishing it (see the module docstring).
     """
 
     def __init__(
@@ -100,6 +105,7 @@ class LockstepHost:
         max_torque: float = 1e3,
         on_finish: Callable[[], None] | None = None,
         wait_for_subscribers: int = 0,
+        follow_clock: bool = False,
     ) -> None:
         self.node = node
         self.plant = plant
@@ -124,7 +130,11 @@ class LockstepHost:
         # Truth, noise off: a tiny non-zero rate variance says "known" (REP 145).
         self._imu = init_imu(Imu(), frame_id=frame_id)
         self._imu.angular_velocity_covariance = gyro_covariance(0.0)
-        self.clock_pub = node.create_publisher(Clock, "/clock", 10)
+        self._gate = ClockGate() if follow_clock else None
+        self._due = False  # t_k waits for its /clock tick (following)
+        self.clock_pub = None if follow_clock else node.create_publisher(Clock, "/clock", 10)
+        if follow_clock:
+            node.create_subscription(Clock, "/clock", self._on_clock, 100)
         self.motion_pub = node.create_publisher(BodyMotion, "body_motion", STATE_QOS)
         self.imu_pub = node.create_publisher(Imu, "imu", STATE_QOS)
         self.wrench_sub = node.create_subscription(
@@ -155,7 +165,7 @@ class LockstepHost:
         if self.finished:
             return
         if not self.started:
-            if self._matched():
+            if self._matched() and (self._gate is None or self._gate.allows(0.0)):
                 self.started = True
                 self.node.get_logger().info(
                     f"damper matched: lockstep starts, step {self.step:g} s"
@@ -171,11 +181,26 @@ class LockstepHost:
             )
             self._advance()
 
+    def _on_clock(self, msg: Clock) -> None:
+        tick = time_seconds(msg.clock)
+        if self._gate is None or not math.isfinite(tick) or self.finished:
+            return
+        if self._gate.tick(tick) and self.started:  # the clock's owner was reset
+            self._on_reset(Trigger.Request(), Trigger.Response())
+        elif self._due:
+            self._send_when_ticked()
+
+    def _send_when_ticked(self) -> None:
+        """Step k now, or (following a clock not yet at t_k) on its tick."""
+        self._due = self._gate is not None and not self._gate.allows(self.now)
+        if not self._due:
+            self._send()
+
     def _send(self) -> None:
         """Publish /clock, body_motion and imu for t_k; then wait for the wrench."""
         t = self.now
         stamp = time_msg(t)
-        self.clock_pub.publish(Clock(clock=stamp))
+        self._publish_clock(stamp)
         sample = self.plant.motion(self.step)
         msg = self._motion_msg
         msg.header.stamp = stamp
@@ -191,6 +216,10 @@ class LockstepHost:
         self._waiting = True
         self._sent_wall = time.monotonic()
         self.motion_pub.publish(msg)
+
+    def _publish_clock(self, stamp: Any) -> None:
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=stamp))
 
     def _publish_imu(self, stamp: Any) -> None:
         imu = self._imu
@@ -240,12 +269,12 @@ class LockstepHost:
         if self.duration > 0.0 and self.now >= self.duration - 0.5 * self.step:
             self._finish()
             return
-        self._send()
+        self._send_when_ticked()
 
     def _finish(self) -> None:
         self.finished = True
         stamp = time_msg(self.now)
-        self.clock_pub.publish(Clock(clock=stamp))
+        self._publish_clock(stamp)
         self._publish_imu(stamp)
         c = self.counters
         self.node.get_logger().info(
@@ -298,7 +327,7 @@ class LockstepHost:
         response.success, response.message = True, "host reset to t = 0"
         self.node.get_logger().info(response.message)
         if self.started and not self.finished:
-            self._send()  # an answer still due for the old time is stale and ignored
+            self._send_when_ticked()  # an answer still due for the old time is stale
         return response
 
 

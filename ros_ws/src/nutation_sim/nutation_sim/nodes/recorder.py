@@ -17,9 +17,14 @@ Run info: the first nutation_msgs/DecayPrediction received is also decoded and
 its parameters and prediction stored with :func:`nutation_sim.bag.write_run_info`
 (keys are the dynamics node's parameter names: ``inertia.spin``, ``slider.mass``...).
 
-Losses are counted per topic (:mod:`nutation_sim.bag.recording`): sequence gaps,
-middleware reports and write failures (disk full: the error is logged once, what is
-already on disk is kept). ``close()`` (SIGINT, SIGTERM) finishes the bag and logs the
+Losses are counted per topic from the publishers' sequence numbers
+(:mod:`nutation_sim.bag.recording`): gaps, a start missed by a publisher that
+appeared while recording, middleware reports and write failures (disk full: the
+error is logged once, what is already on disk is kept); what cannot be checked is
+named in the summary. While recording, the node publishes its health every
+``diagnostics_period`` on /diagnostics (diagnostic_msgs/DiagnosticArray: messages
+received, written, lost, queue depth, write latency), a warning when it lags or
+loses messages. ``close()`` (SIGINT, SIGTERM) finishes the bag and logs the
 summary. After a SIGKILL, ``nutation-sim bag recover`` restores every chunk but the
 one being filled, i.e. all but the last ``chunk_interval`` seconds.
 
@@ -30,20 +35,19 @@ subscriptions); ``topics`` unset records the suite's topics unless ``regex`` or
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from rclpy.clock import Clock
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ROSClock
 from rclpy.clock_type import ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_policy_name_from_kind
 from rclpy.serialization import deserialize_message
 
 from nutation_sim.bag import BagWriter, SchemaStore
@@ -57,16 +61,14 @@ from nutation_sim.nodes._bag_support import (
     policy_name,
     qos_to_bag,
     run_info_from_prediction,
-    take_queued,
 )
 from nutation_sim.nodes._common import run_node
 from nutation_sim.nodes._parameters import HUGE, NodeParameters, Param
+from nutation_sim.nodes._recording import DIAGNOSTICS_TOPIC, TopicSink, diagnostics_message
 
 #: What the recorder records by default, relative to its namespace.
 SUITE_TOPICS = ("damper_state", "imu", "decay_prediction", "decay_estimate", "external_torque")
 PREDICTION_TYPE = "nutation_msgs/msg/DecayPrediction"
-#: Queued messages a callback takes at most before returning to the executor.
-DRAIN_BATCH = 256
 #: Longest time [s] the recorder spends taking queued messages when it closes.
 DRAIN_TIME = 1.0
 
@@ -74,70 +76,6 @@ DRAIN_TIME = 1.0
 def _run_info(data: bytes) -> tuple[dict[str, Any], dict[str, Any]]:
     """The run info of a serialized DecayPrediction (see run_info_from_prediction)."""
     return run_info_from_prediction(deserialize_message(data, get_message(PREDICTION_TYPE)))
-
-
-class _TopicSink:
-    """The raw subscription callback of one topic."""
-
-    def __init__(self, node: RecorderNode, stats: TopicStats, run_info: bool) -> None:
-        self.node = node
-        self.stats = stats
-        self.run_info = run_info
-        self.subscription: Any = None
-        self.clock = node.get_clock()
-
-    def on_message(self, data: bytes, info: Mapping[str, Any]) -> None:
-        """The executor's callback: this message, then whatever else is queued.
-
-        rclpy's executor rebuilds its wait set for every message it delivers, which
-        costs more than recording one; taking the queued messages here (bounded, so
-        timers and services still run) more than doubles the rate kept without loss.
-        """
-        self.record(data, info)
-        sub = self.subscription
-        if sub is None:
-            return
-        try:
-            for data, info in take_queued(sub, DRAIN_BATCH):
-                self.record(data, info)
-        except AttributeError:  # an rclpy without Subscription.handle.take_message
-            self.subscription = None
-
-    def drain(self, deadline: float) -> int:
-        """Record the messages still queued in the subscription (on close, so that
-        what the middleware already delivered is not thrown away). Returns the count.
-
-        Bounded: at most the subscription's history depth (what was queued when the
-        close began) and nothing after ``deadline`` (time.monotonic() [s]), so that a
-        publisher that goes on publishing cannot keep the recorder from closing."""
-        sub = self.subscription
-        if sub is None:
-            return 0
-        limit = max(int(getattr(sub.qos_profile, "depth", 0) or 0), 1000)
-        taken = 0
-        with contextlib.suppress(Exception):  # a destroyed handle or context: none left
-            for data, info in take_queued(sub, limit, deadline):
-                self.record(data, info)
-                taken += 1
-        return taken
-
-    def record(self, data: bytes, info: Mapping[str, Any]) -> None:
-        recording = self.node._recording
-        written = recording.record(self.stats, data, info, self.clock.now().nanoseconds)
-        if written and self.run_info and not recording.run_info_written:
-            recording.store_run_info(self.stats.name, lambda: _run_info(data))
-
-    def on_incompatible_qos(self, event: Any) -> None:
-        self.stats.incompatible_publishers = int(event.total_count)
-        policy = qos_policy_name_from_kind(event.last_policy_kind)
-        self.node.get_logger().warning(
-            f"{self.stats.name}: a publisher offers a QoS incompatible with the recording "
-            f"subscription ({self.stats.qos}; policy {policy}); its messages are not recorded. "
-            "Give the topic a qos_overrides entry to record it."
-        )
-
-    def on_message_lost(self, event: Any) -> None:
-        self.stats.middleware_lost = int(event.total_count)
 
 
 #: The recorder's parameters: all read-only (they fix the bag and its subscriptions).
@@ -178,6 +116,12 @@ PARAMETERS = tuple(
         ),
         Param("compression", "zstd", "Chunk compression.", choices=("zstd", "none")),
         Param("fsync", False, "fsync every chunk (survives power loss; slower)"),
+        Param(
+            "diagnostics_period",
+            1.0,
+            f"Period of the recorder's diagnostics on {DIAGNOSTICS_TOPIC} [s]; 0: none",
+            range=(0.0, 3600.0),
+        ),
     )
 )
 
@@ -201,19 +145,25 @@ class RecorderNode(Node):
         self._depth = int(value["queue_depth"])
         self._overrides = load_qos_overrides(str(value["qos_overrides"]), self.resolve_topic_name)
         self._subscriptions_by_topic: dict[str, Any] = {}
-        self._sinks: list[_TopicSink] = []
+        self._sinks: list[TopicSink] = []
         self._schemas = SchemaStore()
         self._recording = Recording(self._open_bag(), self.get_logger())
         # Discovery and flushing run on the wall clock: with use_sim_time a paused
         # or not-yet-started /clock must not stop the recorder from subscribing.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         interval = float(value["chunk_interval"])
+        self._log_clock = self.get_clock()
+        self._sim_time = self._sim_time_active()
         self._flush_timer = self.create_timer(
-            min(max(interval / 4.0, 0.01), 0.25), self._recording.flush, clock=steady
+            min(max(interval / 4.0, 0.01), 0.25), self._flush, clock=steady
         )
         self._discovery_timer = self.create_timer(
             float(value["discovery_period"]), self.discover, clock=steady
         )
+        period = float(value["diagnostics_period"])
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        if period > 0.0:
+            self.create_timer(period, self.publish_diagnostics, clock=steady)
         self.get_logger().info(f"recording {self._selection.describe()} to {self.bag_path}")
         self.discover()
 
@@ -263,6 +213,11 @@ class RecorderNode(Node):
         return self._recording.written
 
     @property
+    def unchecked_count(self) -> int:
+        """Received messages around which a loss cannot be known (see the summary)."""
+        return self._recording.unchecked
+
+    @property
     def flushed_message_count(self) -> int:
         """Messages in chunks already handed to the OS (what survives a SIGKILL)."""
         return self._recording.writer.flushed_message_count
@@ -276,6 +231,9 @@ class RecorderNode(Node):
         """Subscribe to every selected topic that has appeared (called by a timer)."""
         if self._recording.closed:
             return
+        for name, stats in self.stats.items():  # see TopicStats.several_publishers
+            if not stats.several_publishers and self.count_publishers(name) > 1:
+                stats.several_publishers = True
         for name, types in self.get_topic_names_and_types():
             if name in self._subscriptions_by_topic or not self._selection.selected(name):
                 continue
@@ -304,10 +262,17 @@ class RecorderNode(Node):
             schema=definition,
             offered_hashes=[str(o.topic_type_hash) for o in offers],
             qos_text=qos_text,
+            publishers=[bytes(o.endpoint_gid) for o in offers],
         )
         if stats is None:
             return
-        sink = _TopicSink(self, stats, run_info=type_name == PREDICTION_TYPE)
+        sink = TopicSink(
+            self._recording,
+            stats,
+            self._log_time_ns,
+            self.get_logger().warning,
+            run_info=self._store_run_info if type_name == PREDICTION_TYPE else None,
+        )
         self._sinks.append(sink)
         events = SubscriptionEventCallbacks(
             incompatible_qos=sink.on_incompatible_qos, message_lost=sink.on_message_lost
@@ -316,6 +281,36 @@ class RecorderNode(Node):
             msg_type, name, sink.on_message, qos, raw=True, event_callbacks=events
         )
         self.get_logger().info(f"recording {name} ({type_name}, {qos_text})")
+
+    def _log_time_ns(self) -> int:
+        """The log time [ns] of a message received now: the node's clock (ROS time,
+        /clock with use_sim_time), read as the system time while no sim time is active
+        (the same value, without a ROS clock call per message)."""
+        return self._log_clock.now().nanoseconds if self._sim_time else time.time_ns()
+
+    def _sim_time_active(self) -> bool:
+        clock = self._log_clock
+        return not isinstance(clock, ROSClock) or bool(clock.ros_time_is_active)
+
+    def _flush(self) -> None:
+        """The flush timer: chunks that are due go to disk; use_sim_time is re-read."""
+        self._sim_time = self._sim_time_active()
+        self._recording.flush()
+
+    def _store_run_info(self, topic: str, data: bytes) -> None:
+        self._recording.store_run_info(topic, lambda: _run_info(data))
+
+    # ------------------------------------------------------------------ diagnostics
+    def publish_diagnostics(self) -> DiagnosticArray | None:
+        """Publish the recording's health since the last call (a timer's callback):
+        counts, queue depth and write latency; see Recording.status. Returns it."""
+        if self._recording.closed:
+            return None
+        status = self._recording.status(self._depth)
+        name = f"{self.get_fully_qualified_name()}: recording"
+        msg = diagnostics_message(status, name, self.get_clock().now().to_msg())
+        self._diagnostics.publish(msg)
+        return msg
 
     # ------------------------------------------------------------------ close
     def summary(self) -> str:

@@ -11,6 +11,11 @@ impulse, else the first sample), skips the slider's transient, batch-fits the de
 * the spin axis's final offset measured, the exact one (body x to H at the start)
   and the paper's r0/(p + Omega).
 
+A growing nutation (a minor-axis spinner, sigma < 1: the stack before separation) is
+compared the same way with t_grow = ln(10)/alpha, the time to grow tenfold, in place
+of t_hat (:attr:`Comparison.regime` says which); its spin axis has no final direction,
+so the final offsets are "not applicable" (:data:`GROWTH_NOT_APPLICABLE`).
+
 A co-simulation bag (``nutation-sim cosim``) has no DamperState: its rates are the
 host's ``imu`` and its slider is the ``damper``'s ``slider_state``
 (nutation_msgs/SliderState). :func:`compare_bag` then takes y [m], y' [m/s] and the
@@ -50,6 +55,7 @@ from nutation_sim.estimation import DecayFit, fit_decay
 from nutation_sim.suite.telemetry import DAMPER_STATE_TYPE, sibling_state_topic
 
 __all__ = [
+    "GROWTH_NOT_APPLICABLE",
     "PAPER_ONLY",
     "SCENARIO_KEY",
     "TRANSIENT_DECADES",
@@ -74,8 +80,10 @@ _MIN_FIT_SAMPLES = 32
 #: The comparison's items that only the paper's model gives (the approximate damping
 #: time F/2, its y_max and the linear transforms' spin-axis offset, and the paper
 #: model's own t_hat next to a coupled run): "not applicable" for a body the
-#: paper's model does not describe (Iz != Iy, or sigma <= 1).
+#: paper's model does not describe (Iz != Iy).
 PAPER_ONLY = ("t_hat_approx", "y_max_approx", "offset_linear", "offset_paper", "other_model")
+#: The items a growing nutation has none of: the spin axis's final offsets.
+GROWTH_NOT_APPLICABLE = ("offset_measured", "offset_exact", "offset_linear", "offset_paper")
 
 
 @dataclass(frozen=True)
@@ -126,21 +134,65 @@ class Comparison:
         return self.analytic.t_hat
 
     @property
+    def regime(self) -> str:
+        """The predicted regime: ``decay``, ``growth``, ... (see :func:`predict`)."""
+        return self.analytic.regime
+
+    @property
+    def growing(self) -> bool:
+        """The prediction is a growing nutation: t_grow is compared, not t_hat."""
+        return self.analytic.regime == "growth"
+
+    def _times(self) -> tuple[float | None, float | None, tuple[float, float | None] | None]:
+        """(measured, analytic, measured 95 % interval) of the compared time [s]:
+        t_grow for a growing nutation, else t_hat."""
+        if self.growing:
+            return self.fit.t_grow, self.analytic.t_grow, self.fit.t_grow_interval
+        return self.fit.t_hat, self.analytic.t_hat, self.fit.t_hat_interval
+
+    @property
     def relative_error(self) -> float | None:
-        """(measured - analytic) / analytic t_hat [1]."""
-        m, a = self.fit.t_hat, self.analytic.t_hat
+        """(measured - analytic) / analytic t_hat, or t_grow when it grows [1]."""
+        m, a, _ = self._times()
         if m is None or a is None:
             return None
         return (m - a) / a
 
     @property
     def within_interval(self) -> bool:
-        """The analytic t_hat lies in the measured 95 % interval."""
-        a, interval = self.analytic.t_hat, self.fit.t_hat_interval
+        """The analytic t_hat (t_grow when it grows) lies in the measured 95 % interval."""
+        _, a, interval = self._times()
         if a is None or interval is None:
             return False
         lower, upper = interval
         return lower <= a and (upper is None or a <= upper)
+
+    def _analytic_dict(self) -> dict[str, Any]:
+        """The prediction's part of :meth:`to_dict`: the run's model, then the other."""
+        nut = self.analytic.nutation_root
+        other: dict[str, Any] | None = None
+        if self.other is not None:
+            onut = self.other.nutation_root
+            other = {
+                "model": self.other.model,
+                "t_hat": self.other.t_hat,
+                "t_grow": self.other.t_grow,
+                "alpha": None if onut is None else onut.real,
+                "nutation_frequency": None if onut is None else onut.imag,
+            }
+        return {
+            "model": self.analytic.model,
+            "regime": self.analytic.regime,
+            "t_hat": self.analytic.t_hat,
+            "t_grow": self.analytic.t_grow,
+            "doubling_time": self.analytic.doubling_time,
+            "t_grow_approx": self.analytic.t_grow_approx,
+            "damping_factor_approx": self.analytic.damping_factor_approx,
+            "alpha": None if nut is None else nut.real,
+            "nutation_frequency": None if nut is None else nut.imag,
+            "stable": self.analytic.stable,
+            "other_model": other,
+        }
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (no NaN/inf) nested summary."""
@@ -148,6 +200,8 @@ class Comparison:
         measured = {
             "t_hat": fit["t_hat"],
             "t_hat_interval": fit["t_hat_interval"],
+            "t_grow": fit["t_grow"],
+            "t_grow_interval": fit["t_grow_interval"],
             "alpha": fit["alpha"],
             "alpha_std": fit["alpha_std"],
             "nutation_frequency": fit["nutation_frequency"],
@@ -160,21 +214,12 @@ class Comparison:
             "amplitude": fit["amplitude"],
             "r0": self.r0,
         }
-        nut = self.analytic.nutation_root
-        other: dict[str, Any] | None = None
-        if self.other is not None:
-            onut = self.other.nutation_root
-            other = {
-                "model": self.other.model,
-                "t_hat": self.other.t_hat,
-                "alpha": None if onut is None else onut.real,
-                "nutation_frequency": None if onut is None else onut.imag,
-            }
         out = {
             "source": self.source,
             "topic": self.topic,
             "topic_type": self.topic_type,
             "model": self.model,
+            "regime": self.regime,
             "parameters_source": self.parameters_source,
             "groups": self.parameters.to_groups(),
             "samples": self.samples,
@@ -188,14 +233,7 @@ class Comparison:
                 "time_origin": self.time_origin,
             },
             "measured": measured,
-            "analytic": {
-                "model": self.analytic.model,
-                "t_hat": self.analytic.t_hat,
-                "alpha": None if nut is None else nut.real,
-                "nutation_frequency": None if nut is None else nut.imag,
-                "stable": self.analytic.stable,
-                "other_model": other,
-            },
+            "analytic": self._analytic_dict(),
             "approx": {"t_hat": self.analytic.t_hat_approx, "y_max": self.y_max_approx},
             "y_max": {
                 "measured": self.y_max_measured,
@@ -333,13 +371,26 @@ class _Start:
     r0: float
 
 
+def _gap_steps(t: FloatArray) -> NDArray[np.bool_]:
+    """Steps next to an uneven step (one off the median by more than a quarter, as
+    when samples are missing: a follower of a bursty /clock skips ticks). The second
+    differences of :func:`detect_impulses` assume even steps; across an uneven one
+    the rates change by more than between neighbours, no evidence of an impulse."""
+    dt = np.diff(t)
+    uneven = np.abs(dt - float(np.median(dt))) > 0.25 * float(np.median(dt)) if dt.size else dt > 0
+    near: NDArray[np.bool_] = uneven.copy()
+    near[1:] |= uneven[:-1]
+    near[:-1] |= uneven[1:]
+    return near
+
+
 def _decay_start(tel: Telemetry, impulse_times: list[float] | None, impulse_source: str) -> _Start:
     """The last impulse (given, else detected from the rates), else the first sample."""
     t = tel.t
     if impulse_times is None:
-        exclude = None
+        exclude = _gap_steps(t)
         if tel.contact_count is not None:
-            exclude = np.diff(tel.contact_count) != 0
+            exclude |= np.diff(tel.contact_count) != 0
         found = detect_impulses(t, tel.need("p"), tel.q, tel.r, exclude=exclude)
         source = "impulse detected" if found else "first sample"
     else:
@@ -504,7 +555,7 @@ def compare_telemetry(
         contacts=_contacts(tel),
         fit_modes=modes,
         time_origin=time_origin,
-        not_applicable=_not_applicable(a.paper_reason),
+        not_applicable=_not_applicable(a.paper_reason, a.analytic.regime == "growth"),
         telemetry=tel,
         prediction_time=tel.t[s.index :],
         prediction_state=slider.states,
@@ -581,12 +632,18 @@ def _contacts(tel: Telemetry) -> int | None:
     return int(tel.contact_count[-1] - tel.contact_count[0])
 
 
-def _not_applicable(paper_reason: str | None) -> dict[str, str]:
-    """Each paper-only item that does not apply to these parameters, with why."""
-    if paper_reason is None:
-        return {}
-    why = f"the paper's model does not apply: {paper_reason}"
-    return {name: why for name in PAPER_ONLY}
+def _not_applicable(paper_reason: str | None, growing: bool = False) -> dict[str, str]:
+    """Each item that does not apply to these parameters, with why: the paper-only
+    ones where its model does not describe the body, the final offsets when the
+    nutation grows."""
+    out: dict[str, str] = {}
+    if paper_reason is not None:
+        why = f"the paper's model does not apply: {paper_reason}"
+        out.update({name: why for name in PAPER_ONLY})
+    if growing:
+        why = "the nutation grows: the spin axis has no final direction"
+        out.update({name: why for name in GROWTH_NOT_APPLICABLE})
+    return out
 
 
 def _scenario_impulses(path: Path | str) -> list[float] | None:
@@ -605,6 +662,25 @@ def _scenario_impulses(path: Path | str) -> list[float] | None:
         return None
 
 
+def _run_of(
+    path: Path | str, topic: str, params_file: Path | str | None, model: str | None
+) -> tuple[DamperParameters, str, Any, str]:
+    """(parameters, model, initial state, where they came from) of the run behind
+    ``topic``: the file's, else the bag's (a fleet's bag: that vehicle's own
+    DecayPrediction)."""
+    from nutation_sim.config.paramfile import load_parameters
+    from nutation_sim.suite.telemetry import require_stored_run, topic_namespace
+
+    if params_file is not None:
+        params, file_model, initial = load_parameters(params_file)
+        return params, model or file_model, initial, f"file {params_file}"
+    run = require_stored_run(path, namespace=topic_namespace(topic))
+    source = {"decay_prediction": "DecayPrediction message"}.get(
+        run.source, f"run info ({run.source})"
+    )
+    return run.parameters, model or run.model, run.initial, source
+
+
 def compare_bag(
     path: Path | str,
     *,
@@ -616,38 +692,31 @@ def compare_bag(
     modes: int = 2,
     detect: bool = False,
     bias: bool | None = None,
+    namespace: str | None = None,
 ) -> Comparison:
     """Read a suite bag and compare it with the predictions (see the module docstring).
 
     Args:
         path: the bag.
         topic: telemetry topic (default: the DamperState topic, else the Imu one).
+        namespace: the vehicle of a fleet's bag (``/sc2``): its telemetry and its own
+            DecayPrediction; a relative ``topic`` is resolved in it. A bag of several
+            vehicles needs it (or an absolute ``topic``), a bag of one does not.
         params_file: ROS parameter file; replaces the bag's stored parameters (needed
             when the bag stores none).
         model: override the model (default: the stored one, or the file's).
         skip_transient, end, modes, bias: as for :func:`compare_telemetry`.
         detect: find impulses from the rates even when the bag's scenario lists them.
     """
-    from nutation_sim.config.paramfile import load_parameters
     from nutation_sim.suite.telemetry import (
         read_rates,
         read_slider_states,
         read_telemetry,
-        require_stored_run,
         with_slider_states,
     )
 
-    telemetry = read_telemetry(path, topic)
-    if params_file is not None:
-        params, file_model, initial = load_parameters(params_file)
-        chosen = model or file_model
-        source = f"file {params_file}"
-    else:
-        run = require_stored_run(path)
-        params, chosen, initial = run.parameters, model or run.model, run.initial
-        source = {"decay_prediction": "DecayPrediction message"}.get(
-            run.source, f"run info ({run.source})"
-        )
+    telemetry = read_telemetry(path, topic, namespace=namespace)
+    params, chosen, initial, source = _run_of(path, telemetry.topic, params_file, model)
     if telemetry.y is None:
         slider = read_slider_states(path, beside=telemetry.topic)
         if slider is not None:
@@ -659,7 +728,9 @@ def compare_bag(
         truth = sibling_state_topic(path, telemetry.topic)
         if truth is not None:
             rates = read_rates(path, truth)
-            impulses = detect_impulses(rates.t, rates.need("p"), rates.q, rates.r)
+            impulses = detect_impulses(
+                rates.t, rates.need("p"), rates.q, rates.r, exclude=_gap_steps(rates.t)
+            )
             impulse_source = f"detected on {truth}"
     # Times from the first sample: a recorder stamping with the wall clock starts at
     # ~1.7e9 s. Simulated bags start at 0, where the scenario's times are.

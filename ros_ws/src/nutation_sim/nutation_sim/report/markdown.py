@@ -21,42 +21,89 @@ def _paper(c: Comparison, key: str, text: str) -> str:
 
 
 def _interval(c: Comparison) -> str:
-    interval = c.fit.t_hat_interval
+    interval = c.fit.t_grow_interval if c.growing else c.fit.t_hat_interval
     if interval is None:
         return "none"
     lo, hi = interval
     return f"[{lo:.4g}, {'unbounded' if hi is None else f'{hi:.4g}'}] s"
 
 
-def comparison_rows(c: Comparison) -> list[tuple[str, str, str, str]]:
-    """(quantity, measured, predicted, note) rows."""
+def _time_rows(c: Comparison) -> list[tuple[str, str, str, str]]:
+    """The compared time: t_hat for a decay, t_grow for a growing nutation."""
     other = c.other
     rel = c.relative_error
-    rows = [
+    if c.growing:
+        name, key, measured = "t_grow (to 10 x)", "t_grow", c.fit.t_grow
+        approx = c.analytic.t_grow_approx
+    else:
+        name, key, measured = "t_hat (to 10 %)", "t_hat", c.fit.t_hat
+        approx = c.analytic.t_hat_approx
+    other_time = None if other is None else getattr(other, key)
+    return [
         (
-            "t_hat (to 10 %)",
-            f"{_s(c.fit.t_hat, 's')} 95 % {_interval(c)}",
-            f"{_s(c.analytic.t_hat, 's')} ({c.model}, exact roots)",
-            ("n/a" if rel is None else f"rel. error {rel:+.2%}; ")
+            name,
+            f"{_s(measured, 's')} 95 % {_interval(c)}",
+            f"{_s(getattr(c.analytic, key), 's')} ({c.model}, exact roots)",
+            ("n/a; " if rel is None else f"rel. error {rel:+.2%}; ")
             + ("inside" if c.within_interval else "outside")
             + " the interval",
         ),
         (
-            "t_hat, other model",
+            f"{key}, other model",
             "",
             _paper(
                 c,
                 "other_model",
-                "n/a" if other is None else f"{_s(other.t_hat, 's')} ({other.model})",
+                "n/a" if other is None else f"{_s(other_time, 's')} ({other.model})",
             ),
             "for reference",
         ),
         (
-            "t_hat, paper's F/2",
+            f"{key}, paper's F/2",
             "",
-            _paper(c, "t_hat_approx", _s(c.analytic.t_hat_approx, "s")),
+            _paper(c, "t_hat_approx", _s(approx, "s")),
             "approximate formula",
         ),
+    ]
+
+
+def _offset_row(c: Comparison) -> tuple[str, str, str, str]:
+    """The spin axis's final offset: measured, exact and the paper's."""
+    if "offset_exact" in c.not_applicable:
+        return (
+            "spin-axis final offset",
+            "not applicable",
+            "not applicable",
+            c.not_applicable["offset_exact"],
+        )
+    return (
+        "spin-axis final offset",
+        _s(c.offset_measured, "mrad", ".4g", 1e3),
+        f"{_s(c.offset_exact, 'mrad', '.4g', 1e3)} (x to H); "
+        + _paper(c, "offset_paper", _s(c.offset_paper, "mrad", ".4g", 1e3))
+        + " r0/(p+Omega)",
+        f"r0 = {c.r0:.4g} rad/s",
+    )
+
+
+def _signed_frequency(c: Comparison) -> float | None:
+    """The nutation root's frequency [rad/s] with the sign the fit reports: negative on
+    a minor-axis spinner (Ix below the transverse inertia the model sees: Iy, plus
+    m_eff a^2 in the coupled model), whose nutation turns the other way in the body."""
+    nut = c.analytic.nutation_root
+    if nut is None:
+        return None
+    p = c.parameters
+    transverse = p.inertia_transverse
+    if c.model == "coupled":
+        transverse += p.effective_slider_mass * p.slider_offset**2
+    return -nut.imag if p.inertia_spin < transverse else nut.imag
+
+
+def comparison_rows(c: Comparison) -> list[tuple[str, str, str, str]]:
+    """(quantity, measured, predicted, note) rows."""
+    rows = [
+        *_time_rows(c),
         (
             "alpha",
             f"{c.fit.alpha:.5g} +- {c.fit.alpha_std:.2g} 1/s",
@@ -70,11 +117,7 @@ def comparison_rows(c: Comparison) -> list[tuple[str, str, str, str]]:
         (
             "nutation frequency",
             _s(c.fit.nutation_frequency, "rad/s", ".5g"),
-            _s(
-                None if c.analytic.nutation_root is None else c.analytic.nutation_root.imag,
-                "rad/s",
-                ".5g",
-            ),
+            _s(_signed_frequency(c), "rad/s", ".5g"),
             "body frame",
         ),
         (
@@ -86,14 +129,7 @@ def comparison_rows(c: Comparison) -> list[tuple[str, str, str, str]]:
             f"travel +-{c.parameters.slider_travel * 1e3:.4g} mm"
             + ("" if c.contacts is None else f"; {c.contacts} end-stop contact(s)"),
         ),
-        (
-            "spin-axis final offset",
-            _s(c.offset_measured, "mrad", ".4g", 1e3),
-            f"{_s(c.offset_exact, 'mrad', '.4g', 1e3)} (x to H); "
-            + _paper(c, "offset_paper", _s(c.offset_paper, "mrad", ".4g", 1e3))
-            + " r0/(p+Omega)",
-            f"r0 = {c.r0:.4g} rad/s",
-        ),
+        _offset_row(c),
     ]
     return rows
 
@@ -107,14 +143,15 @@ def _header(c: Comparison) -> list[str]:
         f"lambda {g['damping_ratio']:.4g}, p {g['spin_rate']:.4g} rad/s",
         f"samples      {c.samples} ({c.dropped.get('duplicates', 0)} duplicate, "
         f"{c.dropped.get('non_finite', 0)} non-finite dropped)",
-        f"decay from   {c.start:.4g} s ({c.start_source}); fit {c.fit_start:.4g} .. "
+        f"{'growth from  ' if c.growing else 'decay from   '}{c.start:.4g} s "
+        f"({c.start_source}); fit {c.fit_start:.4g} .. "
         f"{c.fit_end:.4g} s after skipping {c.skip_transient:.3g} s of slider transient",
         *_not_applicable_lines(c),
     ]
 
 
 def _not_applicable_lines(c: Comparison) -> list[str]:
-    """One line naming the paper-only items that do not apply, and why."""
+    """One line naming the items that do not apply, and why."""
     if not c.not_applicable:
         return []
     reasons = sorted(set(c.not_applicable.values()))
@@ -138,14 +175,16 @@ def comparison_markdown(
     c: Comparison, figures: Sequence[Path] = (), relative_to: Path | None = None
 ) -> str:
     """A Markdown comparison; figure links relative to ``relative_to`` (a directory)."""
-    out = ["# Nutation decay: measured against predicted", ""]
+    title = "growth" if c.growing else "decay"
+    out = [f"# Nutation {title}: measured against predicted", ""]
     out += [f"- {line.strip()}" for line in _header(c)]
     out += ["", "| quantity | measured | predicted | note |", "|---|---|---|---|"]
     for row in comparison_rows(c):
         out.append("| " + " | ".join(cell.replace("|", "/") for cell in row) + " |")
     out.append("")
     out.append(
-        "Measured t_hat comes from a batch fit (matrix pencil + least squares, "
+        f"Measured {'t_grow' if c.growing else 't_hat'} comes from a batch fit "
+        "(matrix pencil + least squares, "
         f"{c.fit.samples} samples, {c.fit_modes} mode(s)); its "
         "interval is statistical only (95 %). Predicted values are from the "
         "linearised equations: the exact roots, the exact linear response to the "

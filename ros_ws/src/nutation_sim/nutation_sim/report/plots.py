@@ -1,7 +1,8 @@
 """Figures of a comparison (matplotlib, Agg backend, PNG files).
 
 * ``rates.png``: q and r with the measured envelope |z| and the predicted ones
-  (analytic root of the run's model, the other model, the fit);
+  (analytic root of the run's model, the other model, the fit), decaying or, on a
+  minor-axis spinner, growing (the title then gives t_grow);
 * ``slider.png``: the slider's motion y with its travel limits, the exact linear
   response and the paper's approximate y_max;
 * ``spin_axis.png``: the body x axis projected on the inertial plane normal to its
@@ -59,11 +60,15 @@ def plot_rates(c: Comparison, path: Path) -> Path:
     top.axvline(c.start, color="k", lw=0.6, alpha=0.5)
     top.set_ylabel("body rate [rad/s]")
     top.legend(loc="upper right", fontsize=8)
+    name = "t_grow" if c.growing else "t_hat"
+    measured, predicted = (
+        (c.fit.t_grow, c.analytic.t_grow) if c.growing else (c.fit.t_hat, c.analytic.t_hat)
+    )
     top.set_title(
-        f"{c.model} model: t_hat measured "
-        + ("n/a" if c.fit.t_hat is None else f"{c.fit.t_hat:.3f} s")
+        f"{c.model} model{' (nutation grows)' if c.growing else ''}: {name} measured "
+        + ("n/a" if measured is None else f"{measured:.3f} s")
         + ", predicted "
-        + ("n/a" if c.analytic.t_hat is None else f"{c.analytic.t_hat:.3f} s")
+        + ("n/a" if predicted is None else f"{predicted:.3f} s")
     )
     positive = amp > 0
     bottom.semilogy(t[positive], amp[positive], color="k", lw=0.8, label="|q + i r| measured")
@@ -72,7 +77,10 @@ def plot_rates(c: Comparison, path: Path) -> Path:
         env = c.fit.amplitude * np.exp(c.fit.alpha * (fit_t - c.fit.time))
         bottom.semilogy(fit_t, env, color="C0", lw=1.5, alpha=0.7, label="fit")
     bottom.axvspan(c.start, c.fit_start, color="0.85", label="slider transient (skipped)")
-    bottom.axhline(0.1 * c.r0, color="0.3", lw=0.6, ls="-.", label="10 % of r0")
+    level, level_label = (10.0, "10 x r0") if c.growing else (0.1, "10 % of r0")
+    if c.growing and amp.size and float(np.max(amp)) < level * c.r0:
+        level, level_label = 2.0, "2 x r0 (doubling)"
+    bottom.axhline(level * c.r0, color="0.3", lw=0.6, ls="-.", label=level_label)
     bottom.set_xlabel("time [s]")
     bottom.set_ylabel("lateral rate [rad/s]")
     bottom.legend(loc="lower left", fontsize=8)
@@ -132,7 +140,8 @@ def plot_spin_axis(c: Comparison, path: Path) -> Path:
             (c.offset_exact, "--", "exact final offset (x to H)"),
             (c.offset_paper, ":", "paper r0/(p+Omega)"),
         ):
-            if radius is not None:
+            # A growing nutation's spin axis spirals out: it has no final offset.
+            if radius is not None and not c.growing:
                 phi = np.linspace(0, 2 * math.pi, 200)
                 ax.plot(
                     x[i0] + radius * 1e3 * np.cos(phi),
@@ -146,7 +155,12 @@ def plot_spin_axis(c: Comparison, path: Path) -> Path:
         ax.set_xlabel("inertial plane, first axis [mrad]")
         ax.set_ylabel("inertial plane, second axis [mrad]")
         measured = "n/a" if c.offset_measured is None else f"{c.offset_measured * 1e3:.3f} mrad"
-        ax.set_title(f"spin-axis trace; final offset {measured}", fontsize=10)
+        title = (
+            "spin-axis trace; the nutation grows: the cone opens"
+            if c.growing
+            else f"spin-axis trace; final offset {measured}"
+        )
+        ax.set_title(title, fontsize=10)
         ax.legend(loc="upper right", fontsize=7)
         fig.tight_layout()
         return _save(fig, path)

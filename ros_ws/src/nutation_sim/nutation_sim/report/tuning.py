@@ -480,7 +480,7 @@ def tune(
 
 def _applicable_amplitude(base: DamperParameters, amplitude: str) -> tuple[str, dict[str, str]]:
     """The amplitude method to use, and what did not apply: the paper's approximate
-    y_max describes only bodies its model does (Iz = Iy, sigma > 1); for any other,
+    y_max describes only bodies its model does (Iz = Iy); for any other,
     the exact linear response is used and ``amplitude_approx`` says why."""
     reason = paper_not_applicable(base) if amplitude == "approx" else None
     if reason is None:

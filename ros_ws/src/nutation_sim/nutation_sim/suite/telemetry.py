@@ -13,6 +13,15 @@ Topic choice (``topic=None``): the topic whose type is
 ``sensor_msgs/msg/Imu``; two candidates of the same type are ambiguous and need an
 explicit topic. A topic may be given without its leading slash.
 
+Vehicles: a fleet's bag holds one vehicle per namespace (``/sc1/damper_state``,
+``/sc2/damper_state``...; :func:`vehicle_namespaces` lists the namespaces that have
+a DamperState or Imu topic). ``namespace="/sc2"`` picks one: the topic choice is made
+among that namespace's topics, and a relative ``topic`` is resolved in it. Without a
+namespace or an explicit topic, a bag of several vehicles is refused with the list
+of its namespaces (:class:`VehicleChoiceError`) instead of a guess. The stored run of
+a vehicle in such a bag is its own ``decay_prediction``'s first message: the bag's
+run info holds whichever vehicle's prediction the recorder received first.
+
 Samples are ordered by ``header.stamp`` (not by log time, which a recorder takes on
 arrival); samples repeating an earlier stamp and samples with any non-finite value
 are dropped and counted (``Telemetry.duplicates``, ``non_finite``).
@@ -28,6 +37,7 @@ is missing or invalid: give the parameters).
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,7 +60,9 @@ __all__ = [
     "SLIDER_STATE_TYPE",
     "SliderStates",
     "StoredRun",
+    "VehicleChoiceError",
     "find_telemetry_topic",
+    "normalise_namespace",
     "read_body_rates",
     "read_damper_states",
     "read_rates",
@@ -59,6 +71,8 @@ __all__ = [
     "read_telemetry",
     "require_stored_run",
     "sibling_state_topic",
+    "topic_namespace",
+    "vehicle_namespaces",
     "with_slider_states",
 ]
 
@@ -80,30 +94,105 @@ IntArray = NDArray[np.int64]
 # Topic choice
 
 
+class VehicleChoiceError(TelemetryTopicError):
+    """The bag holds several vehicles (namespaces) and none was chosen, or not the one
+    named: the message lists the bag's vehicle namespaces. Pick one (``--namespace``)."""
+
+
 def _topic_list(topics: Iterable[TopicInfo]) -> str:
     listed = [f"{t.name} ({t.type})" for t in topics]
     return ", ".join(listed) if listed else "no topics"
 
 
-def find_telemetry_topic(
-    reader: BagReader, topic: str | None = None, types: tuple[str, ...] = RATE_TYPES
+def topic_namespace(name: str) -> str:
+    """The namespace of a topic name: ``/sc2/imu`` -> ``/sc2``, ``/imu`` -> ``/``."""
+    head = "/" + name.strip("/")
+    head = head.rsplit("/", 1)[0]
+    return head or "/"
+
+
+def normalise_namespace(namespace: str) -> str:
+    """``sc2``, ``/sc2/`` -> ``/sc2``; ``""`` and ``/`` -> ``/`` (the root)."""
+    inner = namespace.strip().strip("/")
+    return "/" + inner
+
+
+def _natural(name: str) -> list[Any]:
+    """Sort key that puts /sc2 before /sc10."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
+
+
+def vehicle_namespaces(topics: Iterable[TopicInfo]) -> list[str]:
+    """The namespaces that hold a vehicle's telemetry (a DamperState or Imu topic),
+    in natural order (``/sc2`` before ``/sc10``)."""
+    found = {topic_namespace(t.name) for t in topics if t.type in RATE_TYPES}
+    return sorted(found, key=_natural)
+
+
+def _vehicles_text(namespaces: list[str]) -> str:
+    return f"{len(namespaces)} vehicles ({', '.join(namespaces)})"
+
+
+def _in_namespace(reader: BagReader, topics: list[TopicInfo], namespace: str) -> list[TopicInfo]:
+    """``topics`` in ``namespace``; VehicleChoiceError when the bag has none there."""
+    inside = [t for t in topics if topic_namespace(t.name) == namespace]
+    if not inside:
+        vehicles = vehicle_namespaces(topics)
+        raise VehicleChoiceError(
+            f"bag {reader.path} has no topic in namespace {namespace}; it holds "
+            + (_vehicles_text(vehicles) if vehicles else _topic_list(topics))
+        )
+    return inside
+
+
+def _named_topic(
+    reader: BagReader, topic: str, types: tuple[str, ...], namespace: str | None
 ) -> TopicInfo:
-    """The telemetry topic of ``reader``: ``topic`` if given (checked), else the first
-    of ``types`` (in that order of preference) that exactly one topic has."""
     topics = reader.topics
+    if namespace is not None and not topic.startswith("/"):
+        topic = namespace.rstrip("/") + "/" + topic
+    by_name = {t.name: t for t in topics}
+    info = by_name.get(topic) or by_name.get("/" + topic.lstrip("/"))
+    if info is None:
+        vehicles = vehicle_namespaces(topics)
+        holds = (
+            f"it holds {_vehicles_text(vehicles)}: pick one with --namespace"
+            if namespace is None and len(vehicles) > 1
+            else f"it has {_topic_list(topics)}"
+        )
+        raise TelemetryTopicError(f"bag {reader.path} has no topic {topic!r}; {holds}")
+    if namespace is not None and topic_namespace(info.name) != namespace:
+        raise VehicleChoiceError(f"topic {info.name} is not in namespace {namespace}")
+    if info.type not in types:
+        raise TelemetryTopicError(
+            f"topic {info.name} of bag {reader.path} is {info.type or 'of unknown type'}; "
+            f"expected {' or '.join(types)}"
+        )
+    return info
+
+
+def find_telemetry_topic(
+    reader: BagReader,
+    topic: str | None = None,
+    types: tuple[str, ...] = RATE_TYPES,
+    namespace: str | None = None,
+) -> TopicInfo:
+    """The telemetry topic of ``reader``: ``topic`` if given (checked; a relative name
+    is resolved in ``namespace``), else the first of ``types`` (in that order of
+    preference) that exactly one topic of ``namespace`` (None: of the bag, which
+    must then hold one vehicle) has."""
+    ns = None if namespace is None else normalise_namespace(namespace)
     if topic is not None:
-        by_name = {t.name: t for t in topics}
-        info = by_name.get(topic) or by_name.get("/" + topic.lstrip("/"))
-        if info is None:
-            raise TelemetryTopicError(
-                f"bag {reader.path} has no topic {topic!r}; it has {_topic_list(topics)}"
+        return _named_topic(reader, topic, types, ns)
+    topics = reader.topics
+    if ns is not None:
+        topics = _in_namespace(reader, topics, ns)
+    else:
+        vehicles = vehicle_namespaces(topics)
+        if len(vehicles) > 1:
+            raise VehicleChoiceError(
+                f"bag {reader.path} holds {_vehicles_text(vehicles)}: pick one with --namespace"
             )
-        if info.type not in types:
-            raise TelemetryTopicError(
-                f"topic {info.name} of bag {reader.path} is {info.type or 'of unknown type'}; "
-                f"expected {' or '.join(types)}"
-            )
-        return info
     for wanted in types:
         found = [t for t in topics if t.type == wanted]
         if len(found) == 1:
@@ -113,8 +202,9 @@ def find_telemetry_topic(
                 f"bag {reader.path} has {len(found)} {wanted} topics "
                 f"({', '.join(t.name for t in found)}): say which with --topic"
             )
+    where = "" if ns is None else f" in namespace {ns}"
     raise TelemetryTopicError(
-        f"bag {reader.path} has no {' or '.join(types)} topic; it has {_topic_list(topics)}"
+        f"bag {reader.path} has no {' or '.join(types)} topic{where}; it has {_topic_list(topics)}"
     )
 
 
@@ -181,10 +271,15 @@ class _Decoded:
 
 
 def _decode(
-    path: Path | str, topic: str | None, types: tuple[str, ...], width: int, kind: str
+    path: Path | str,
+    topic: str | None,
+    types: tuple[str, ...],
+    width: int,
+    kind: str,
+    namespace: str | None = None,
 ) -> _Decoded:
     with BagReader(path) as reader:
-        info = find_telemetry_topic(reader, topic, types)
+        info = find_telemetry_topic(reader, topic, types, namespace)
         row_of: Callable[[Any], list[float]]
         if info.type == DAMPER_STATE_TYPE:
             row_of = _state_row if kind == "states" else _state_rates_row
@@ -226,11 +321,14 @@ def _model_name(ids: FloatArray) -> str:
     return _MODELS.get(found.pop(), "") if len(found) == 1 else ""
 
 
-def read_rates(path: Path | str, topic: str | None = None) -> Telemetry:
-    """Body rates and attitude of ``topic`` (default: see the module docstring):
-    :class:`~nutation_sim.core.telemetry.Telemetry` with ``t``, ``p``, ``q``, ``r``
-    and ``quaternion`` (the gyro's rates, noise included, for an Imu)."""
-    d = _decode(path, topic, RATE_TYPES, 7, "rates")
+def read_rates(
+    path: Path | str, topic: str | None = None, *, namespace: str | None = None
+) -> Telemetry:
+    """Body rates and attitude of ``topic`` (default: see the module docstring; of the
+    vehicle in ``namespace``): :class:`~nutation_sim.core.telemetry.Telemetry` with
+    ``t``, ``p``, ``q``, ``r`` and ``quaternion`` (the gyro's rates, noise included,
+    for an Imu)."""
+    d = _decode(path, topic, RATE_TYPES, 7, "rates", namespace)
     rows = d.rows
     return Telemetry(
         t=d.t,
@@ -256,11 +354,14 @@ def read_body_rates(
     return rates.t, p, rates.q, rates.r
 
 
-def read_damper_states(path: Path | str, topic: str | None = None) -> Telemetry:
-    """Every numeric field of the DamperState ``topic`` (default: the bag's
-    DamperState topic) as :class:`~nutation_sim.core.telemetry.Telemetry` columns;
-    ``model`` is the name of the messages' model id."""
-    d = _decode(path, topic, (DAMPER_STATE_TYPE,), _STATE_WIDTH, "states")
+def read_damper_states(
+    path: Path | str, topic: str | None = None, *, namespace: str | None = None
+) -> Telemetry:
+    """Every numeric field of the DamperState ``topic`` (default: the bag's, or the
+    ``namespace`` vehicle's, DamperState topic) as
+    :class:`~nutation_sim.core.telemetry.Telemetry` columns; ``model`` is the name of
+    the messages' model id."""
+    d = _decode(path, topic, (DAMPER_STATE_TYPE,), _STATE_WIDTH, "states", namespace)
     rows = d.rows
     scalars = {name: rows[:, i].copy() for i, name in enumerate(_STATE_SCALARS)}
     k = len(_STATE_SCALARS)
@@ -284,11 +385,13 @@ def read_damper_states(path: Path | str, topic: str | None = None) -> Telemetry:
     )
 
 
-def read_telemetry(path: Path | str, topic: str | None = None) -> Telemetry:
-    """The telemetry of ``topic`` (default: see the module docstring): every
-    DamperState column, or the rates and attitude of an Imu."""
+def read_telemetry(
+    path: Path | str, topic: str | None = None, *, namespace: str | None = None
+) -> Telemetry:
+    """The telemetry of ``topic`` (default: see the module docstring; of the vehicle
+    in ``namespace``): every DamperState column, or the rates and attitude of an Imu."""
     with BagReader(path) as reader:
-        info = find_telemetry_topic(reader, topic)
+        info = find_telemetry_topic(reader, topic, namespace=namespace)
     if info.type == DAMPER_STATE_TYPE:
         return read_damper_states(path, info.name)
     return read_rates(path, info.name)
@@ -321,12 +424,20 @@ class StoredRun:
     source: str
 
 
-def _from_prediction_topic(reader: BagReader) -> StoredRun | None:
+def _from_prediction_topic(reader: BagReader, namespace: str | None = None) -> StoredRun | None:
+    """The run of the first DecayPrediction message (of ``namespace``'s topic, when
+    given); None without one."""
     from nutation_sim.core.analytic import predict
     from nutation_sim.core.integrator import InitialState
     from nutation_sim.core.params import DamperParameters
 
-    topics = [t for t in reader.topics if t.type == DECAY_PREDICTION_TYPE and t.message_count]
+    topics = [
+        t
+        for t in reader.topics
+        if t.type == DECAY_PREDICTION_TYPE
+        and t.message_count
+        and (namespace is None or topic_namespace(t.name) == namespace)
+    ]
     if not topics:
         return None
     message = next(iter(reader.messages([topics[0].name], raw=False)), None)
@@ -357,12 +468,43 @@ def _from_prediction_topic(reader: BagReader) -> StoredRun | None:
     return StoredRun(params, model, initial, prediction, raw, "decay_prediction")
 
 
-def read_stored_run(path: Path | str, *, use_prediction_topic: bool = True) -> StoredRun | None:
+def _fleet_run(reader: BagReader, namespace: str | None, vehicles: list[str]) -> StoredRun | None:
+    """The stored run of one vehicle of a bag of several (its own DecayPrediction)."""
+    if namespace is None:
+        raise VehicleChoiceError(
+            f"bag {reader.path} holds {_vehicles_text(vehicles)}, each with its own "
+            "parameters: pick one with --namespace"
+        )
+    if namespace not in vehicles:
+        raise VehicleChoiceError(
+            f"bag {reader.path} has no vehicle in namespace {namespace}; it holds "
+            f"{_vehicles_text(vehicles)}"
+        )
+    run = _from_prediction_topic(reader, namespace)
+    if run is None:
+        raise RunInfoError(
+            f"bag {reader.path}: vehicle {namespace} has no DecayPrediction message, and "
+            "the bag's run info may be another vehicle's: give them with --params FILE"
+        )
+    return run
+
+
+def read_stored_run(
+    path: Path | str, *, use_prediction_topic: bool = True, namespace: str | None = None
+) -> StoredRun | None:
     """The run a bag stores: its run info, else (``use_prediction_topic``) the first
-    DecayPrediction message's parameters; None when it has neither."""
+    DecayPrediction message's parameters; None when it has neither.
+
+    A bag of several vehicles (see the module docstring) needs ``namespace``: the
+    run is then that vehicle's DecayPrediction's (VehicleChoiceError without a
+    namespace, RunInfoError when the vehicle has no prediction)."""
     from nutation_sim.config.paramfile import parameters_from_mapping
 
+    ns = None if namespace is None else normalise_namespace(namespace)
     with BagReader(path) as reader:
+        vehicles = vehicle_namespaces(reader.topics)
+        if len(vehicles) > 1:
+            return _fleet_run(reader, ns, vehicles)
         info = read_run_info(reader)
         if info is None or not info.parameters:
             return _from_prediction_topic(reader) if use_prediction_topic else None
@@ -377,9 +519,11 @@ def read_stored_run(path: Path | str, *, use_prediction_topic: bool = True) -> S
         )
 
 
-def require_stored_run(path: Path | str, *, use_prediction_topic: bool = True) -> StoredRun:
+def require_stored_run(
+    path: Path | str, *, use_prediction_topic: bool = True, namespace: str | None = None
+) -> StoredRun:
     """:func:`read_stored_run`, raising :class:`RunInfoError` when there is none."""
-    run = read_stored_run(path, use_prediction_topic=use_prediction_topic)
+    run = read_stored_run(path, use_prediction_topic=use_prediction_topic, namespace=namespace)
     if run is None:
         raise RunInfoError(
             f"bag {path} stores no run parameters (no nutation_sim run info"

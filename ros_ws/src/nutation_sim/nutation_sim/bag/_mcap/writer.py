@@ -17,6 +17,7 @@ already safe. The record layouts are those of :mod:`nutation_sim.bag._mcap.recor
 
 from __future__ import annotations
 
+import time
 import zlib
 from typing import BinaryIO
 
@@ -92,6 +93,8 @@ class ChunkedWriter:
         self._metadata_indexes: list[bytes] = []
         self._channel_counts: dict[int, int] = {}
         self.chunk_count = 0
+        self.last_flush_seconds = 0.0
+        """How long the last chunk took to compress and write [s]."""
         self.finished = False
 
     # ------------------------------------------------------------------ state
@@ -188,6 +191,7 @@ class ChunkedWriter:
         span = self._chunk_span
         if span.count == 0:
             return 0
+        start = time.perf_counter()
         raw = bytes(self._chunk)
         data = self._compressor.compress(raw) if self._compression == "zstd" else raw
         chunk = Chunk(span.start, span.end, len(raw), zlib.crc32(raw), self._compression, data)
@@ -219,6 +223,7 @@ class ChunkedWriter:
             ).encode()
         )
         self.chunk_count += 1
+        self.last_flush_seconds = time.perf_counter() - start
         self._span.merge(span)
         self._chunk = bytearray()
         self._chunk_index = {}

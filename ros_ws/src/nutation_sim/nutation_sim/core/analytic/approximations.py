@@ -1,8 +1,10 @@
 """The paper's closed-form approximations: decay factor, slider amplitude, spin-axis
 displacement, and when the paper's model applies at all.
 
-These hold for the paper's model only (Iz = Iy, sigma > 1); :func:`paper_not_applicable`
-says why they do not describe a body. Units: rates rad/s, times s, lengths m, angles rad.
+These hold for the paper's model (Iz = Iy); :func:`paper_not_applicable` says why they
+do not describe a body. The equations, and so F/2, hold for any sigma: F/2 changes sign
+with sigma - 1, and for a minor-axis spinner (sigma < 1) -F/2 approximates the growth
+rate of the nutation. Units: rates rad/s, times s, lengths m, angles rad.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from nutation_sim.errors import ParameterError
 __all__ = [
     "approx_damping_factor",
     "approx_damping_time",
+    "approx_growth_time",
     "paper_applicable",
     "paper_not_applicable",
     "spin_axis_displacement",
@@ -32,7 +35,8 @@ def approx_damping_factor(groups: DynamicGroups) -> FloatArray:
           / {[f^2 - 1 - (sigma-1)^2]^2 + 4 lambda^2 f^2 (sigma-1)^2},  f = w/p.
 
     The paper's formula whatever ``groups.model`` (``iz_ratio`` does not enter it);
-    nan or inf where the denominator vanishes.
+    negative for sigma < 1 (the nutation grows at -F/2), 0 at sigma = 1; nan or inf
+    where the denominator vanishes.
     """
     p, sigma, mu, f, lam, _ = groups.broadcast()
     s1 = sigma - 1.0
@@ -52,12 +56,23 @@ def approx_damping_time(groups: DynamicGroups) -> FloatArray:
     return out
 
 
+def approx_growth_time(groups: DynamicGroups) -> FloatArray:
+    """t_grow_approx = ln(10) / (-F/2) [s], the paper's formula for a growing nutation
+    (F/2 < 0, sigma < 1); inf where F/2 >= 0."""
+    half_f = approx_damping_factor(groups)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out: FloatArray = np.where(half_f < 0.0, LN10 / -half_f, np.inf)
+    return out
+
+
 def y_max_approx(params: DamperParameters, initial_r: float) -> float | None:
-    """The paper's y_max ~ r0 a (p + Omega)/(2 lambda omega_n Omega) [m]; None if lambda = 0."""
+    """The paper's y_max ~ r0 a (p + Omega)/(2 lambda omega_n |Omega|) [m]: the slider
+    amplitude while the lateral rate is r0 (for a growing nutation it grows with it);
+    None if lambda = 0 or Omega = 0."""
     g = dynamic_groups(params, "paper")
     p = float(g.spin_rate)
     omega = float(g.nutation_frequency)
-    denom = 2.0 * float(g.damping_ratio) * float(g.omega_n) * omega
+    denom = 2.0 * float(g.damping_ratio) * float(g.omega_n) * abs(omega)
     if denom == 0.0:
         return None
     return abs(initial_r) * g.slider_offset * (p + omega) / denom
@@ -87,8 +102,7 @@ def spin_axis_displacement(
 
 def paper_not_applicable(params: DamperParameters) -> str | None:
     """Why the paper's model (and every formula derived from it: the quartic, F/2,
-    y_max, r0/(p + Omega)) does not describe ``params`` (Iz != Iy, or sigma <= 1);
-    None when it does."""
+    y_max, r0/(p + Omega)) does not describe ``params`` (Iz != Iy); None when it does."""
     try:
         params.check_for_model("paper")
     except ParameterError as exc:

@@ -29,9 +29,11 @@ from nutation_sim.core.analytic.groups import LN10, ComplexArray, DynamicGroups,
 
 __all__ = [
     "damping_times",
+    "growth_times",
     "linear_roots",
     "nutation_roots",
     "quartic_coefficients",
+    "reference_frequency",
     "roots_and_nutation",
     "state_matrix",
 ]
@@ -125,9 +127,12 @@ def linear_roots(groups: DynamicGroups) -> ComplexArray:
     return out
 
 
-def _reference_frequency(groups: DynamicGroups) -> FloatArray:
-    # The rigid-body nutation frequency the nutation root is looked for near: the
-    # paper's Omega, or for the coupled model that of the body with the slider locked.
+def reference_frequency(groups: DynamicGroups) -> FloatArray:
+    """The rigid-body nutation frequency the nutation root is looked for near [rad/s]:
+    |Omega| = |p (sigma - 1)| for the paper's model, for the coupled model that of the
+    body with the slider locked at its neutral point (inertias Ix, Iy + m a^2,
+    Iz + m a^2). Exactly 0 where that body is a symmetric top's sphere (paper:
+    sigma = 1): the nutation does not turn in the body and the damper is not driven."""
     p, sigma, mu, _, _, kappa = groups.broadcast()
     if groups.model == "paper":
         paper: FloatArray = np.abs(p * (sigma - 1.0))
@@ -167,10 +172,14 @@ def roots_and_nutation(groups: DynamicGroups) -> tuple[ComplexArray, ComplexArra
 
     The nutation root is the root with positive imaginary part nearest i Omega (for
     the coupled model, the locked-slider body's nutation frequency; see
-    :func:`nutation_roots`).
+    :func:`nutation_roots`); nan + nan i where that frequency is 0 (the damper is not
+    driven: the oscillatory roots left are the slider's).
     """
     roots = linear_roots(groups)
-    return roots, nutation_roots(roots, _reference_frequency(groups))
+    reference = reference_frequency(groups)
+    nut = nutation_roots(roots, reference)
+    out: ComplexArray = np.where(reference == 0.0, complex(np.nan, np.nan), nut)
+    return roots, out
 
 
 def damping_times(groups: DynamicGroups, *, require_stable: bool = True) -> FloatArray:
@@ -188,4 +197,20 @@ def damping_times(groups: DynamicGroups, *, require_stable: bool = True) -> Floa
         unstable = np.any(roots.real >= 0.0, axis=-1)
         t_hat = np.where(unstable, np.inf, t_hat)
     out: FloatArray = np.where(np.isnan(alpha), np.nan, t_hat)
+    return out
+
+
+def growth_times(groups: DynamicGroups) -> FloatArray:
+    """t_grow = ln(10)/alpha of a growing nutation root over the groups' broadcast
+    shape [s]: the time for the lateral rates to grow tenfold (a minor-axis spinner,
+    sigma < 1, with an energy-dissipating damper).
+
+    Returns: t_grow [s]; inf where the nutation root does not grow; nan where no
+    oscillatory root exists or the damper is not driven (reference frequency 0).
+    """
+    _, nut = roots_and_nutation(groups)
+    alpha = nut.real
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_grow = np.where(alpha > 0.0, LN10 / alpha, np.inf)
+    out: FloatArray = np.where(np.isnan(alpha), np.nan, t_grow)
     return out

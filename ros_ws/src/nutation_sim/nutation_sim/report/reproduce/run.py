@@ -9,6 +9,7 @@ from pathlib import Path
 from nutation_sim.report.reproduce import claims, figures, numbers
 from nutation_sim.report.reproduce.cases import SpinTableCase, spin_table_case
 from nutation_sim.report.reproduce.claims import Claim, Reproduction
+from nutation_sim.report.reproduce.stack import check_stack
 
 __all__ = ["CHECKS", "reproduce"]
 
@@ -74,6 +75,7 @@ CHECKS: tuple[Check, ...] = (
     check_unstable,
     check_spin_table,
     check_models,
+    check_stack,
 )
 
 
