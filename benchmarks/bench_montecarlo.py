@@ -25,7 +25,7 @@ statuses and flags, floats within tolerance). Writes DIR/montecarlo.json and
 prints a table.
 
 Usage: python benchmarks/bench_montecarlo.py [--quick] [--out DIR] [--runs N]
-           [--sizes 64,256,1024] [--full 100000]
+           [--sizes 64,256,1024] [--full 100000 [--only-full]]
 """
 
 from __future__ import annotations
@@ -106,12 +106,34 @@ def memory_per_run(spec: CampaignSpec, size: int) -> float:
     return peak / size
 
 
-def dask_one_worker(spec: CampaignSpec, runs: int) -> dict[str, float]:
-    with tempfile.TemporaryDirectory() as tmp:
-        w0 = time.perf_counter()
-        result = run_campaign(spec, tmp, runs=runs, workers=1, engine="batch")
-        total = time.perf_counter() - w0
-    return {"runs": runs, "compute_wall_s": result.elapsed, "with_cluster_start_s": total}
+def dask_one_worker(spec: CampaignSpec, runs: int, size: int) -> dict[str, float]:
+    """The batch engine through Dask on one worker process, tasks of ``size`` runs:
+    wall time and the worker's CPU seconds (the steadier figure under load)."""
+    import dataclasses
+    import logging
+
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(
+        n_workers=1, threads_per_worker=1, dashboard_address=None, silence_logs=logging.CRITICAL
+    )
+    client = Client(cluster)
+    try:
+        client.run(batched.run_batch_array, spec, [0])  # imports outside the timing
+        sized = dataclasses.replace(spec, batch_size=size)
+        with tempfile.TemporaryDirectory() as tmp:
+            cpu0 = sum(client.run(time.process_time).values())
+            result = run_campaign(sized, tmp, runs=runs, client=client, engine="batch")
+            cpu1 = sum(client.run(time.process_time).values())
+    finally:
+        client.close()
+        cluster.close()
+    return {
+        "runs": runs,
+        "size": size,
+        "compute_wall_s": result.elapsed,
+        "worker_cpu_s": cpu1 - cpu0,
+    }
 
 
 def _tree_rss(pid: int) -> int:
@@ -195,7 +217,11 @@ def print_table(res: dict[str, Any]) -> None:
         f"start-up {res['startup_s']:.2f} s"
     )
     d = res["dask_one_worker"]
-    print(f"Dask, 1 worker, batch engine: {d['runs']} runs in {d['compute_wall_s']:.1f} s")
+    print(
+        f"Dask, 1 worker, batch engine, tasks of {d['size']}: {d['runs']} runs in "
+        f"{d['compute_wall_s']:.1f} s wall, {d['worker_cpu_s']:.1f} s worker CPU "
+        f"({d['runs'] / d['worker_cpu_s']:.1f} runs/s)"
+    )
     if "full" in res:
         f = res["full"]
         print(f"full campaign: {json.dumps(f)}")
@@ -209,7 +235,14 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=None, help="scalar runs (the batch runs 16x)")
     parser.add_argument("--sizes", default=None, help="batch sizes, comma-separated")
     parser.add_argument("--full", type=int, default=None, help="also run N runs with --workers 2")
+    parser.add_argument("--only-full", action="store_true", help="run only the --full campaign")
     args = parser.parse_args()
+    if args.only_full:
+        full = full_campaign(args.full or 100_000)
+        print(f"full campaign: {json.dumps(full)}")
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "montecarlo_full.json").write_text(json.dumps(full, indent=2) + "\n")
+        return 0 if "error" not in full else 1
     runs = args.runs or (16 if args.quick else 64)
     sizes = [int(s) for s in (args.sizes or ("64,256" if args.quick else "64,256,1024")).split(",")]
     spec = load_campaign(CAMPAIGN)
@@ -237,7 +270,9 @@ def main() -> int:
     results["best"] = best
     results["startup_s"] = startup
     results["memory_per_run_kb"] = memory_per_run(spec, best["size"]) / 1e3
-    results["dask_one_worker"] = dask_one_worker(spec, best["size"] * (1 if args.quick else 2))
+    results["dask_one_worker"] = dask_one_worker(
+        spec, best["size"] * (1 if args.quick else 2), best["size"]
+    )
     if args.full:
         results["full"] = full_campaign(args.full)
     results["rows_equal"] = equal

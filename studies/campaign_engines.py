@@ -27,6 +27,7 @@ threshold counted apart), the worst relative difference per column
 
     python -m studies.campaign_engines candidates [--runs 1024] [--proto-python PY]
     python -m studies.campaign_engines equality [--runs 2000] [--jobs 2] [--json OUT]
+        [--chunk 100] [--deadline S]
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
@@ -227,13 +228,14 @@ def _candidates_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _equality_one(args: tuple[str, str, int]) -> dict[str, Any]:
-    model, mount, runs = args
+def _equality_chunk(args: tuple[str, str, int, int]) -> dict[str, Any]:
+    """Runs start..stop-1 of one model and mount: both engines' rows compared."""
+    model, mount, start, stop = args
     spec = campaign_for(model, mount)
     t0 = time.process_time()
-    reference = run_batch(spec, range(runs))
+    reference = run_batch(spec, range(start, stop))
     t1 = time.process_time()
-    rows = run_batch_array(spec, range(runs))
+    rows = run_batch_array(spec, range(start, stop))
     t2 = time.process_time()
     table = compare_rows(reference, rows, spec)
     return {
@@ -248,17 +250,59 @@ def _equality_one(args: tuple[str, str, int]) -> dict[str, Any]:
         "beyond": table.beyond,
         "other_differences": table.other_differences,
         "worst": table.worst,
-        "ok": table.ok(),
         "scalar_cpu_s": t1 - t0,
         "batch_cpu_s": t2 - t1,
     }
 
 
-def equality(runs: int, jobs: int) -> list[dict[str, Any]]:
-    """The equality table rows (module docstring), one per model and mount."""
-    work = [(model, mount, runs) for model, mount in COMBOS]
+def _merge(total: dict[str, Any], part: dict[str, Any]) -> None:
+    """Add a chunk's comparison to its model and mount's total."""
+    for key in ("runs", "statuses_equal", "flags_equal", "scalar_cpu_s", "batch_cpu_s"):
+        total[key] = total.get(key, 0) + part[key]
+    for key in ("near_threshold", "near_flag_differs", "tolerated", "beyond", "other_differences"):
+        total.setdefault(key, []).extend(part[key])
+    worst = total.setdefault("worst", {})
+    for name, (d, run) in part["worst"].items():
+        if d >= worst.get(name, (-1.0, 0))[0]:
+            worst[name] = (d, run)
+    total["ok"] = (
+        total["statuses_equal"] == total["runs"]
+        and total["flags_equal"] + len(total["near_flag_differs"]) == total["runs"]
+        and not total["other_differences"]
+        and not total["beyond"]
+    )
+
+
+def equality(
+    runs: int, jobs: int, chunk: int = 100, deadline: float = math.inf, out: Path | None = None
+) -> list[dict[str, Any]]:
+    """The equality table rows (module docstring), one per model and mount, from
+    chunks of ``chunk`` runs interleaved over the combinations; no chunk starts
+    after ``deadline`` seconds (the table then says how many runs it compared), and
+    ``out`` gets the table so far after every chunk."""
+    work = [
+        (model, mount, start, min(start + chunk, runs))
+        for start in range(0, runs, chunk)
+        for model, mount in COMBOS
+    ]
+    totals = {combo: {"model": combo[0], "mount": combo[1]} for combo in COMBOS}
+    t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(_equality_one, work))
+        pending = set()
+        queue = list(work)
+        while queue or pending:
+            while queue and len(pending) < jobs and time.perf_counter() - t0 < deadline:
+                pending.add(pool.submit(_equality_chunk, queue.pop(0)))
+            if not pending:
+                break
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                part = future.result()
+                _merge(totals[(part["model"], part["mount"])], part)
+            if out is not None:
+                rows = [t for t in totals.values() if "runs" in t]
+                out.write_text(json.dumps(rows, indent=2, default=str) + "\n", encoding="utf-8")
+    return [t for t in totals.values() if "runs" in t]
 
 
 def _equality_table(rows: list[dict[str, Any]]) -> str:
@@ -286,6 +330,10 @@ def main(argv: list[str] | None = None) -> int:
     eq = sub.add_parser("equality")
     eq.add_argument("--runs", type=int, default=2000)
     eq.add_argument("--jobs", type=int, default=2)
+    eq.add_argument("--chunk", type=int, default=100, help="runs per comparison task")
+    eq.add_argument(
+        "--deadline", type=float, default=math.inf, help="start no task after this many s"
+    )
     for p in (cand, eq):
         p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
     args = parser.parse_args(argv)
@@ -293,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = candidates(args.runs, args.proto_python)
         print(_candidates_table(rows))
     else:
-        rows = equality(args.runs, args.jobs)
+        rows = equality(args.runs, args.jobs, args.chunk, args.deadline, args.json)
         print(_equality_table(rows))
         for r in rows:
             print(

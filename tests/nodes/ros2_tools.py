@@ -77,19 +77,54 @@ def require_tools() -> dict[str, str]:
 SPIN_TIME = "3"
 
 
+#: Held from a ``ros2`` command's start until its DDS participant exists: Fast DDS
+#: participants created at the same instant on one host can miss each other for good,
+#: and a ``ros2 service call`` or ``ros2 param`` whose reply reader the node never
+#: discovers then waits for its answer forever.
+_STARTING = threading.Lock()
+
+
+def participant_up(pid: int) -> bool:
+    """True once process ``pid`` has Fast DDS's shared-memory segments open (its
+    participant exists), or is gone."""
+    try:
+        fds = os.listdir(f"/proc/{pid}/fd")
+    except OSError:
+        return True
+    for fd in fds:
+        try:
+            if os.readlink(f"/proc/{pid}/fd/{fd}").startswith("/dev/shm/fast"):
+                return True
+        except OSError:
+            continue
+    return False
+
+
 def ros2(
     env: Mapping[str, str], *args: str, timeout: float = 60.0
 ) -> subprocess.CompletedProcess[str]:
-    """``ros2 ARGS...`` run to its end (stdout and stderr apart); not checked."""
-    return subprocess.run(
-        ["ros2", *args],
-        capture_output=True,
-        text=True,
-        env=dict(env),
-        stdin=subprocess.DEVNULL,
-        timeout=timeout,
-        check=False,
-    )
+    """``ros2 ARGS...`` run to its end (stdout and stderr apart); not checked. Two
+    commands never create their participants at the same instant (:data:`_STARTING`)."""
+    with _STARTING:
+        proc = subprocess.Popen(
+            ["ros2", *args],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=dict(env),
+        )
+        deadline = time.monotonic() + 30.0
+        while proc.poll() is None and not participant_up(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.005)  # polling the kernel's view of the process, 5 ms apart
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        message = f"ros2 {' '.join(args)}: no end within {timeout:g} s\n{out}{err}"
+        raise AssertionError(message) from None
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
 def ros2_ok(env: Mapping[str, str], *args: str, timeout: float = 60.0) -> str:

@@ -126,11 +126,20 @@ def _assert_clean_end(code: int, output: str, processes: list[str]) -> None:
 
 
 def _assert_bag_complete(bag: Path, output: str) -> None:
+    """Complete, with every message the recorder logged as received; nothing lost on
+    a reliable topic (the best-effort imu may lose samples on a loaded machine: the
+    middleware drops them, the recorder counts them)."""
     info = bag_info(bag, verify=True)
     assert info.bag_state == "complete" and not info.truncated and not info.losses
-    logged = re.search(r"bag \S+: (\d+) of (\d+) received messages written, 0 lost", output)
+    logged = re.search(r"bag \S+: (\d+) of (\d+) received messages written, \d+ lost", output)
     assert logged is not None, output
     assert int(logged.group(1)) == int(logged.group(2)) == info.message_count > 0
+    for line in re.findall(r"  (/sc\d+/\w+) \(([\w/]+)\): received .*", output):
+        topic, type_name = line
+        if type_name != "sensor_msgs/msg/Imu":
+            assert re.search(
+                rf"  {topic} \([\w/]+\): received \d+, written \d+, lost 0 ", output
+            ), topic
 
 
 # ---------------------------------------------------------------------------------

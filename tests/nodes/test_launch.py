@@ -97,9 +97,9 @@ CASES = {
     ),
     "cosim": Case(
         "cosim",
-        # duration 0: the lockstep runs until Ctrl-C (a float: the host's duration is
-        # a double, and launch passes "0" on as an integer).
-        ("host:=builtin", "record:=true", "bag:={bag}", "duration:=0.0"),
+        # duration 0 (written as an integer: the launch file makes it the host's
+        # float parameter): the lockstep runs until Ctrl-C.
+        ("host:=builtin", "record:=true", "bag:={bag}", "duration:=0"),
         ("damper", "host", "recorder"),
         ("body_motion", "damper_wrench", "slider_state", "imu", "decay_prediction", "/clock"),
         "slider_state",

@@ -16,6 +16,7 @@ from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 from nutation_sim.config.shipped import DEFAULT_BODY_MASS
@@ -33,9 +34,10 @@ def generate_launch_description() -> LaunchDescription:
     host_params = [
         params,
         {
-            "step": LaunchConfiguration("step"),
-            "duration": LaunchConfiguration("duration"),
-            "body.mass": LaunchConfiguration("body_mass"),
+            # Floats whatever the user typed ("duration:=0" is a float parameter too).
+            "step": ParameterValue(LaunchConfiguration("step"), value_type=float),
+            "duration": ParameterValue(LaunchConfiguration("duration"), value_type=float),
+            "body.mass": ParameterValue(LaunchConfiguration("body_mass"), value_type=float),
             # The recorder on imu, when recording.
             "wait_for_subscribers": PythonExpression(["1 if '", record, "' == 'true' else 0"]),
         },

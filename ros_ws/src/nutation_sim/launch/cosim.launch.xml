@@ -20,17 +20,17 @@
   <node pkg="nutation_sim" exec="host" name="host" namespace="$(var namespace)" output="screen"
         if="$(eval '\'$(var host)\' == \'builtin\'')">
     <param from="$(var params)"/>
-    <param name="step" value="$(var step)"/>
-    <param name="duration" value="$(var duration)"/>
-    <param name="body.mass" value="$(var body_mass)"/>
+    <param name="step" value="$(var step)" type="float"/>
+    <param name="duration" value="$(var duration)" type="float"/>
+    <param name="body.mass" value="$(var body_mass)" type="float"/>
     <param name="wait_for_subscribers" value="$(eval '1 if \'$(var record)\' == \'true\' else 0')"/>
   </node>
   <node pkg="nutation_sim" exec="basilisk_host" name="basilisk_host" namespace="$(var namespace)"
         output="screen" if="$(eval '\'$(var host)\' == \'basilisk\'')">
     <param from="$(var params)"/>
-    <param name="step" value="$(var step)"/>
-    <param name="duration" value="$(var duration)"/>
-    <param name="body.mass" value="$(var body_mass)"/>
+    <param name="step" value="$(var step)" type="float"/>
+    <param name="duration" value="$(var duration)" type="float"/>
+    <param name="body.mass" value="$(var body_mass)" type="float"/>
     <param name="wait_for_subscribers" value="$(eval '1 if \'$(var record)\' == \'true\' else 0')"/>
   </node>
   <node pkg="nutation_sim" exec="recorder" name="recorder" namespace="$(var namespace)" output="screen"

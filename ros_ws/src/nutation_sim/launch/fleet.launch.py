@@ -5,7 +5,8 @@
 Starts the spacecraft /sc1 .. /scN (vehicles:=N), each with its ``dynamics`` and its
 ``estimator``; with effector:=true each has the ``damper`` effector on a built-in
 ``host`` instead of ``dynamics`` (the estimator then reads the host's imu). All of
-them follow one clock, and every node but the clock's owner uses simulation time:
+them follow one clock (the estimators, dampers, recorder and following dynamics
+nodes with use_sim_time):
 
 clock:=internal  /sc1 owns time: its dynamics publishes /clock (clock_mode "publish",
                  paced by time_scale), or with effector:=true its host does (the
@@ -14,8 +15,9 @@ clock:=internal  /sc1 owns time: its dynamics publishes /clock (clock_mode "publ
                  publishes one state stamped with it; a host in clock_mode "external"
                  steps until it reaches each tick.
 clock:=external  nothing here publishes /clock: a host simulation in the same graph
-                 owns it (``ros2 launch nutation_sim cosim.launch.py``, a simulator of
-                 your own) and every vehicle, /sc1 too, follows it as above.
+                 owns it (``ros2 launch nutation_sim cosim.launch.py``, ticking at its
+                 step; a simulator of your own) and every vehicle, /sc1 too, follows
+                 it as above: one dynamics state per tick.
 
 Parameters, later ones winning: params:= (the common part, default
 config/spin_table.yaml, given to every node), fleet:= (per-vehicle sections, default

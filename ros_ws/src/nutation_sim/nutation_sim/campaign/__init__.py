@@ -3,7 +3,12 @@
 * :mod:`~nutation_sim.campaign.spec`: CAMPAIGN.yaml, its validation and the
   reproducible per-run draws;
 * :mod:`~nutation_sim.campaign.runner`: one run (nonlinear simulation with end
-  stops, batch fit, metrics, analytic prediction, pass/fail), the Dask task;
+  stops, batch fit, metrics, analytic prediction, pass/fail), the scalar engine's
+  Dask task (the reference);
+* :mod:`~nutation_sim.campaign.batched`: the batch engine's Dask task, many runs
+  integrated on arrays (core.integrator.array) and fitted together
+  (:mod:`~nutation_sim.campaign.fitting`), the same rows;
+* :mod:`~nutation_sim.campaign.equality`: the two engines' rows compared;
 * :mod:`~nutation_sim.campaign.store`: the crash-safe Parquet dataset;
 * :mod:`~nutation_sim.campaign.engine`: the embedded LocalCluster or a scheduler,
   resuming only the missing runs;
