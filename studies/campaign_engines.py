@@ -23,7 +23,11 @@ those rows say "not run".
 of the same campaign on each model and mount (paper pivot and free, coupled pivot
 and free): runs compared, statuses equal, requirement flags equal (runs near a
 threshold counted apart), the worst relative difference per column
-(:func:`nutation_sim.campaign.equality.compare_rows`, its tolerances).
+(:func:`nutation_sim.campaign.equality.compare_rows`, its tolerances). A run beyond
+tolerance whose scalar fit stopped at MINPACK's evaluation limit
+(estimation.batch.MAX_REFINE_EVALUATIONS) without converging is listed apart: the
+scalar row then holds an iterate, not the minimum, which the batch engine
+reaches, and that iterate moves with 1e-14 changes of the data.
 
     python -m studies.campaign_engines candidates [--runs 1024] [--proto-python PY]
     python -m studies.campaign_engines equality [--runs 2000] [--jobs 2] [--json OUT]
@@ -274,15 +278,20 @@ def _merge(total: dict[str, Any], part: dict[str, Any]) -> None:
 
 
 def equality(
-    runs: int, jobs: int, chunk: int = 100, deadline: float = math.inf, out: Path | None = None
+    runs: int,
+    jobs: int,
+    chunk: int = 100,
+    deadline: float = math.inf,
+    out: Path | None = None,
+    first: int = 0,
 ) -> list[dict[str, Any]]:
     """The equality table rows (module docstring), one per model and mount, from
     chunks of ``chunk`` runs interleaved over the combinations; no chunk starts
     after ``deadline`` seconds (the table then says how many runs it compared), and
-    ``out`` gets the table so far after every chunk."""
+    ``out`` gets the table so far after every chunk; runs ``first``.. only."""
     work = [
         (model, mount, start, min(start + chunk, runs))
-        for start in range(0, runs, chunk)
+        for start in range(first, runs, chunk)
         for model, mount in COMBOS
     ]
     totals = {combo: {"model": combo[0], "mount": combo[1]} for combo in COMBOS}
@@ -305,18 +314,58 @@ def equality(
     return [t for t in totals.values() if "runs" in t]
 
 
+def reference_converged(model: str, mount: str, run: int) -> bool:
+    """Whether the scalar engine's refinements of ``run`` converged (False: MINPACK
+    stopped at its evaluation limit, estimation.batch.MAX_REFINE_EVALUATIONS, so
+    the scalar row holds an iterate, not the minimum)."""
+    import scipy.optimize
+
+    original = scipy.optimize.least_squares
+    statuses: list[int] = []
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        result = original(*args, **kwargs)
+        statuses.append(int(result.status))
+        return result
+
+    scipy.optimize.least_squares = spy
+    try:
+        run_one(campaign_for(model, mount), run)
+    finally:
+        scipy.optimize.least_squares = original
+    return all(s > 0 for s in statuses)
+
+
+def _classify_beyond(rows: list[dict[str, Any]]) -> None:
+    """Split each table's runs beyond tolerance into those whose scalar reference
+    did not converge (``reference_unconverged``) and the rest (``beyond``)."""
+    for r in rows:
+        runs = sorted({run for run, _ in r["beyond"]})
+        bad = [run for run in runs if not reference_converged(r["model"], r["mount"], run)]
+        r["reference_unconverged"] = bad
+        r["beyond"] = [(run, col) for run, col in r["beyond"] if run not in bad]
+        flags_ok = r["flags_equal"] + len(r["near_flag_differs"]) + len(bad) >= r["runs"]
+        r["ok"] = (
+            r["statuses_equal"] == r["runs"]
+            and flags_ok
+            and not r["beyond"]
+            and all(run in bad for run, _ in r["other_differences"])
+        )
+
+
 def _equality_table(rows: list[dict[str, Any]]) -> str:
     columns = sorted({c for r in rows for c in r["worst"]})
     lines = [
         "| model, mount | runs | statuses equal | flags equal | near threshold | beyond 1e-6 "
-        "(within the column's tolerance) | " + " | ".join(columns) + " |",
-        "|---|---:|---:|---:|---:|---:|" + "---:|" * len(columns),
+        "(within the column's tolerance) | scalar fit unconverged | " + " | ".join(columns) + " |",
+        "|---|---:|---:|---:|---:|---:|---:|" + "---:|" * len(columns),
     ]
     for r in rows:
         worst = " | ".join(f"{r['worst'].get(c, (0.0, 0))[0]:.1e}" for c in columns)
         lines.append(
             f"| {r['model']}, {r['mount']} | {r['runs']} | {r['statuses_equal']} | "
-            f"{r['flags_equal']} | {len(r['near_threshold'])} | {len(r['tolerated'])} | {worst} |"
+            f"{r['flags_equal']} | {len(r['near_threshold'])} | {len(r['tolerated'])} | "
+            f"{len(r.get('reference_unconverged', []))} | {worst} |"
         )
     return "\n".join(lines)
 
@@ -331,6 +380,7 @@ def main(argv: list[str] | None = None) -> int:
     eq.add_argument("--runs", type=int, default=2000)
     eq.add_argument("--jobs", type=int, default=2)
     eq.add_argument("--chunk", type=int, default=100, help="runs per comparison task")
+    eq.add_argument("--first", type=int, default=0, help="first run compared")
     eq.add_argument(
         "--deadline", type=float, default=math.inf, help="start no task after this many s"
     )
@@ -341,12 +391,14 @@ def main(argv: list[str] | None = None) -> int:
         rows = candidates(args.runs, args.proto_python)
         print(_candidates_table(rows))
     else:
-        rows = equality(args.runs, args.jobs, args.chunk, args.deadline, args.json)
+        rows = equality(args.runs, args.jobs, args.chunk, args.deadline, args.json, args.first)
+        _classify_beyond(rows)
         print(_equality_table(rows))
         for r in rows:
             print(
                 f"{r['model']}, {r['mount']}: ok={r['ok']} near={r['near_threshold']} "
                 f"tolerated={r['tolerated']} beyond={r['beyond']} other={r['other_differences']} "
+                f"scalar fit unconverged={r.get('reference_unconverged', [])} "
                 f"cpu scalar {r['scalar_cpu_s']:.0f} s, batch {r['batch_cpu_s']:.0f} s"
             )
     if args.json is not None:

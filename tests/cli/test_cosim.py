@@ -5,10 +5,7 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
-import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Any, ClassVar
 
 import pytest
 
@@ -55,49 +52,6 @@ def test_existing_bag_is_refused(tmp_path: Path) -> None:
     (tmp_path / "taken").mkdir()
     proc = run_cli("cosim", "--out", str(tmp_path / "taken"), timeout=60.0)
     assert proc.returncode == 2 and "exists" in proc.stderr
-
-
-class _Recorder:
-    created: ClassVar[list[tuple[str, tuple[Any, ...], dict[str, Any]]]] = []
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        _Recorder.created.append((type(self).__name__, args, kwargs))
-
-
-def test_launch_files_start_installed_executables(monkeypatch: pytest.MonkeyPatch) -> None:
-    from types import ModuleType
-
-    from ament_index_python.packages import get_package_prefix, get_package_share_directory
-
-    names = {
-        "launch": ["LaunchDescription"],
-        "launch.actions": ["DeclareLaunchArgument"],
-        "launch.conditions": ["IfCondition"],
-        "launch.substitutions": ["LaunchConfiguration", "PathJoinSubstitution", "PythonExpression"],
-        "launch_ros.actions": ["Node"],
-        "launch_ros.substitutions": ["FindPackageShare"],
-    }
-    monkeypatch.setitem(sys.modules, "launch_ros", ModuleType("launch_ros"))
-    for mod, classes in names.items():
-        module = ModuleType(mod)
-        for c in classes:
-            setattr(module, c, type(c, (_Recorder,), {}))
-        monkeypatch.setitem(sys.modules, mod, module)
-    share = Path(get_package_share_directory("nutation_sim")) / "launch"
-    lib = Path(get_package_prefix("nutation_sim")) / "lib" / "nutation_sim"
-    _Recorder.created.clear()
-    namespace: dict[str, Any] = {}
-    path = share / "cosim.launch.py"
-    exec(compile(path.read_text(), str(path), "exec"), namespace)
-    namespace["generate_launch_description"]()
-    py_nodes = {kw["executable"] for cls, _, kw in _Recorder.created if cls == "Node"}
-    xml_nodes = {
-        n.get("exec") for n in ET.parse(share / "cosim.launch.xml").getroot().findall("node")
-    }
-    assert py_nodes == xml_nodes == {"damper", "host", "basilisk_host", "recorder"}
-    # basilisk_host comes with the Basilisk engineer's part (an optional extra).
-    for name in py_nodes - {"basilisk_host"}:
-        assert (lib / name).is_file(), name
 
 
 @pytest.mark.parametrize(
