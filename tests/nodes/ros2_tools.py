@@ -100,11 +100,14 @@ def participant_up(pid: int) -> bool:
     return False
 
 
-def ros2(
-    env: Mapping[str, str], *args: str, timeout: float = 60.0
-) -> subprocess.CompletedProcess[str]:
-    """``ros2 ARGS...`` run to its end (stdout and stderr apart); not checked. Two
-    commands never create their participants at the same instant (:data:`_STARTING`)."""
+#: ``ros2`` verbs whose commands are safe to repeat (queries and idempotent sets).
+REPEATABLE = frozenset({"param", "topic", "node", "interface", "pkg"})
+
+
+def _ros2_once(
+    env: Mapping[str, str], args: Sequence[str], timeout: float
+) -> subprocess.CompletedProcess[str] | None:
+    """One ``ros2 ARGS...`` run; None if it had not ended after ``timeout`` [s]."""
     with _STARTING:
         proc = subprocess.Popen(
             ["ros2", *args],
@@ -121,10 +124,27 @@ def ros2(
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         proc.kill()
-        out, err = proc.communicate()
-        message = f"ros2 {' '.join(args)}: no end within {timeout:g} s\n{out}{err}"
-        raise AssertionError(message) from None
+        proc.communicate()
+        return None
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def ros2(
+    env: Mapping[str, str], *args: str, timeout: float = 60.0
+) -> subprocess.CompletedProcess[str]:
+    """``ros2 ARGS...`` run to its end (stdout and stderr apart); not checked. Two
+    commands never create their participants at the same instant (:data:`_STARTING`).
+
+    A CLI process whose discovery of the node never completes waits forever (seen
+    rarely with Fast DDS on a loaded machine); a repeatable command (:data:`REPEATABLE`)
+    is then run once more, each attempt getting half of ``timeout`` [s] (30 s at least)."""
+    attempts = 2 if args and args[0] in REPEATABLE else 1
+    each = max(30.0, timeout / attempts) if attempts > 1 else timeout
+    for _ in range(attempts):
+        done = _ros2_once(env, args, each)
+        if done is not None:
+            return done
+    raise AssertionError(f"ros2 {' '.join(args)}: no end within {each:g} s, {attempts} attempt(s)")
 
 
 def ros2_ok(env: Mapping[str, str], *args: str, timeout: float = 60.0) -> str:

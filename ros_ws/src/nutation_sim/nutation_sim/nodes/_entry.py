@@ -2,15 +2,10 @@
 
 Importing a node module (rclpy, numpy, scipy) takes a second or more; a Ctrl-C in that
 time would end the process with a KeyboardInterrupt traceback from inside an import.
-Each function here (named in setup.py's ``console_scripts``) first catches SIGINT and
-SIGTERM, then imports its node module and runs its ``main``. A stop signal that comes
-while the module is still importing ends the process at once, with exit code 0 and
-the same one-line report as a later stop: nothing exists yet that needs closing, and
-an import slowed by a loaded machine must not outlast ``ros2 launch``'s patience
-(SIGTERM 5 s, SIGKILL 15 s after its SIGINT). A signal after the import and before
-the node's own handlers is only recorded: :func:`nutation_sim.nodes._common.run_node`
-takes it over and then does not start the node at all. This module imports nothing
-heavy.
+Each function here (named in setup.py's ``console_scripts``) first makes SIGINT and
+SIGTERM only record that they came, then imports its node module and runs its
+``main``; :func:`nutation_sim.nodes._common.run_node` takes the recorded signals
+over and then does not start the node at all. This module imports nothing heavy.
 
 SIGUSR1 makes a node print every thread's Python stack to stderr and go on
 (:mod:`faulthandler`, which works even while a thread is blocked in C code holding
@@ -25,7 +20,6 @@ setup.py and a function ``name`` here.
 from __future__ import annotations
 
 import faulthandler
-import os
 import signal
 import sys
 from importlib import import_module
@@ -41,41 +35,24 @@ EARLY: list[int] = []
 BOUNDED = False
 
 
-_importing = False  # True while _run imports the node's module
-
-
 def _record(signum: int, _frame: object) -> None:
-    if _importing:
-        name = os.path.basename(sys.argv[0]) or "node"
-        print(
-            f"[INFO] [{name}]: stopped by {signal.Signals(signum).name} while starting",
-            file=sys.stderr,
-            flush=True,
-        )
-        sys.stdout.flush()
-        os._exit(0)
     EARLY.append(signum)
 
 
 def catch_stop_signals() -> None:
-    """Catch SIGINT and SIGTERM: they end the process while the node's module is being
-    imported, and only append to :data:`EARLY` after that (idempotent)."""
+    """Make SIGINT and SIGTERM only append to :data:`EARLY` (idempotent)."""
     for sig in STOP_SIGNALS:
         signal.signal(sig, _record)
 
 
 def _run(module: str) -> int:
-    global BOUNDED, _importing
+    global BOUNDED
     catch_stop_signals()
     faulthandler.register(STACKS_SIGNAL, file=sys.stderr, all_threads=True)
     # A crash (SIGSEGV, SIGABRT, ...) in a C extension prints every thread's stack too.
     faulthandler.enable(file=sys.stderr, all_threads=True)
     BOUNDED = True
-    _importing = True
-    try:
-        main = import_module(f"nutation_sim.nodes.{module}").main
-    finally:
-        _importing = False
+    main = import_module(f"nutation_sim.nodes.{module}").main
     code: int = main()
     # All is saved and rclpy is shut down: end here, without the interpreter's
     # finalization and the middleware's static destructors.
