@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from nutation_sim.core.integrator.simulator import _check_vector
 from nutation_sim.core.integrator.state import Vector3
-from nutation_sim.core.integrator.stepper import MAX_FACTOR, MIN_FACTOR, SAFETY
+from nutation_sim.core.integrator.stepper import _A, _B, _E, _P, MAX_FACTOR, MIN_FACTOR, SAFETY
 from nutation_sim.core.params import DamperParameters, Model
 
 __all__ = [
@@ -49,28 +49,7 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 
-# The Dormand-Prince tableau as in stepper.py (scipy's RK45).
-_A = (
-    (),
-    (1 / 5,),
-    (3 / 40, 9 / 40),
-    (44 / 45, -56 / 15, 32 / 9),
-    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
-    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
-)
-_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
-_E = (-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40)
-_P = np.array(
-    [
-        [1, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
-        [0, 0, 0, 0],
-        [0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
-        [0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
-        [0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
-        [0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
-        [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
-    ]
-)
+# The Dormand-Prince tableau and dense-output matrix: the scalar stepper's own.
 #: Bisection halvings of an event's step fraction: 2^-54 < 1e-16.
 _BISECTIONS = 54
 #: Rejected attempts in a row before a run's step size counts as collapsed.
